@@ -1,0 +1,13 @@
+//! One file per subcommand; `dispatch` is the single place that runs them.
+
+use std::process::ExitCode;
+
+use crate::cli::{Cli, Command};
+
+mod sample;
+
+pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Sample(args) => sample::run(&args, cli.quiet),
+    }
+}

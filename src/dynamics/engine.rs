@@ -1,0 +1,540 @@
+//! One time step of Eq. (3): world vertices, broad phase, overlaps and contact forces (in
+//! parallel), external loads, integration, energy ledger and the checks that stop a run that has
+//! gone numerically wrong.
+//!
+//! Determinism: the per-pair work runs on rayon's pool, but each pair's result depends only on
+//! the state, and forces are summed afterwards in the fixed order of the sorted pair list, so the
+//! state after any number of steps is bit-identical whatever the thread count.
+
+use rayon::prelude::*;
+
+use crate::contact::NeighbourList;
+use crate::contact::law::{
+    ContactForce, ContactHistory, ContactParameters, contact_force, reduced_mass,
+};
+use crate::geometry::{Overlap, overlap};
+use crate::math::{Point, Real, Vector, cross, spin_cross};
+
+use super::energy::EnergyLedger;
+use super::integrator::{IntegratorKind, IntegratorState};
+use super::particles::Particles;
+
+/// Numerical settings of the engine.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EngineConfig {
+    /// The contact law's parameters (Table I).
+    pub contact: ContactParameters,
+    /// Which integrator.
+    pub integrator: IntegratorKind,
+    /// dt = λ / steps_per_period.
+    pub steps_per_period: Real,
+    /// Margin of the neighbour list's boxes, in units of ℓ0.
+    pub skin: Real,
+    /// A contact whose overlap area exceeds this fraction of the smaller polygon's area stops
+    /// the run.
+    pub max_overlap_fraction: Real,
+    /// The run stops when the energy ledger's residual exceeds this fraction of its scale
+    /// (energy appearing from nowhere: an unstable time step).
+    pub max_energy_residual: Real,
+}
+
+impl Default for EngineConfig {
+    fn default() -> Self {
+        EngineConfig {
+            contact: ContactParameters::default(),
+            integrator: IntegratorKind::Gear5,
+            steps_per_period: DEFAULT_STEPS_PER_PERIOD,
+            skin: 0.05,
+            max_overlap_fraction: 0.1,
+            max_energy_residual: 0.5,
+        }
+    }
+}
+
+/// Default steps per characteristic period λ (see `tests/integrator_accuracy.rs` for the
+/// measurement it is chosen from).
+pub const DEFAULT_STEPS_PER_PERIOD: Real = 20.0;
+
+impl EngineConfig {
+    /// The time step dt = λ / steps_per_period, in units of t0.
+    pub fn dt(&self) -> Real {
+        self.contact.lambda / self.steps_per_period
+    }
+}
+
+/// One closed contact between particles i < j.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    pub i: u32,
+    pub j: u32,
+    pub overlap: Overlap,
+    pub force: ContactForce,
+    pub history: ContactHistory,
+}
+
+/// A force applied at a world point of one particle by something outside the packing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointLoad {
+    pub particle: u32,
+    pub point: Point,
+    pub force: Vector,
+}
+
+/// What a [`Loading`] sees when it is asked for its loads.
+pub struct LoadContext<'a> {
+    pub step: u64,
+    pub time: Real,
+    pub particles: &'a Particles,
+    /// World vertices of all particles, particle k owning `vertices[offsets[k]..offsets[k+1]]`.
+    pub vertices: &'a [Point],
+    pub offsets: &'a [u32],
+    /// Candidate neighbour pairs (boxes touching), sorted.
+    pub pairs: &'a [(u32, u32)],
+    /// The closed contacts, sorted by pair.
+    pub contacts: &'a [Contact],
+}
+
+/// External loads on the packing (the membrane of Sec. II B implements this).
+pub trait Loading {
+    /// Appends this step's point loads to `loads` and the particles that feel the boundary
+    /// damping −λγ m v of Eq. (4) to `damped`.
+    fn loads(
+        &mut self,
+        ctx: &LoadContext<'_>,
+        loads: &mut Vec<PointLoad>,
+        damped: &mut Vec<u32>,
+    ) -> Result<(), String>;
+}
+
+/// No external loads.
+pub struct Unloaded;
+
+impl Loading for Unloaded {
+    fn loads(
+        &mut self,
+        _: &LoadContext<'_>,
+        _: &mut Vec<PointLoad>,
+        _: &mut Vec<u32>,
+    ) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+/// Why a run was stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DynamicsError {
+    #[error(
+        "step {step} (t = {time:.6e}): {quantity} of particle {particle} is not finite; \
+         likely cause: the time step is too large for k_n and the smallest mass — try \
+         steps_per_period ≥ {suggest}"
+    )]
+    NonFinite {
+        step: u64,
+        time: Real,
+        particle: usize,
+        quantity: &'static str,
+        suggest: Real,
+    },
+    #[error(
+        "step {step} (t = {time:.6e}): overlap of particles {i} and {j} has area {area:.3e}, \
+         {fraction:.3} of the smaller polygon (limit {limit}); likely cause: {cause}"
+    )]
+    OverlapTooLarge {
+        step: u64,
+        time: Real,
+        i: u32,
+        j: u32,
+        area: Real,
+        fraction: Real,
+        limit: Real,
+        cause: String,
+    },
+    #[error(
+        "step {step} (t = {time:.6e}): energy grew by {residual:.3e} without external work \
+         ({relative:.2} of the energy scale {scale:.3e}); likely cause: the time step is too \
+         large for k_n and the smallest mass (particle {particle}) — try steps_per_period ≥ {suggest}"
+    )]
+    EnergyGrowth {
+        step: u64,
+        time: Real,
+        residual: Real,
+        relative: Real,
+        scale: Real,
+        particle: usize,
+        suggest: Real,
+    },
+    #[error("step {step} (t = {time:.6e}): external loading failed: {message}")]
+    Loading {
+        step: u64,
+        time: Real,
+        message: String,
+    },
+}
+
+/// The packing and everything needed to advance it.
+pub struct Engine {
+    pub config: EngineConfig,
+    pub particles: Particles,
+    integrator: IntegratorState,
+    neighbours: NeighbourList,
+    contacts: Vec<Contact>,
+    vertices: Vec<Point>,
+    offsets: Vec<u32>,
+    radii: Vec<Real>,
+    force: Vec<Vector>,
+    torque: Vec<Real>,
+    acc: Vec<Vector>,
+    alpha: Vec<Real>,
+    loads: Vec<PointLoad>,
+    damped: Vec<u32>,
+    ledger: EnergyLedger,
+    step: u64,
+    time: Real,
+    initialized: bool,
+}
+
+impl Engine {
+    /// An engine for `particles` at time 0.
+    pub fn new(particles: Particles, config: EngineConfig) -> Self {
+        let n = particles.len();
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0u32);
+        for s in &particles.shape {
+            offsets.push(offsets.last().copied().unwrap_or(0) + s.len() as u32);
+        }
+        let nv = *offsets.last().expect("offsets start with 0") as usize;
+        Engine {
+            integrator: IntegratorState::new(config.integrator, n),
+            neighbours: NeighbourList::new(config.skin),
+            contacts: Vec::new(),
+            vertices: vec![Point::origin(); nv],
+            offsets,
+            radii: particles.shape.iter().map(|s| s.radius()).collect(),
+            force: vec![Vector::zeros(); n],
+            torque: vec![0.0; n],
+            acc: vec![Vector::zeros(); n],
+            alpha: vec![0.0; n],
+            loads: Vec::new(),
+            damped: Vec::new(),
+            ledger: EnergyLedger::default(),
+            step: 0,
+            time: 0.0,
+            initialized: false,
+            config,
+            particles,
+        }
+    }
+
+    /// Simulated time in units of t0.
+    pub fn time(&self) -> Real {
+        self.time
+    }
+
+    /// Steps taken.
+    pub fn step_count(&self) -> u64 {
+        self.step
+    }
+
+    /// The time step.
+    pub fn dt(&self) -> Real {
+        self.config.dt()
+    }
+
+    /// The closed contacts after the last force evaluation, sorted by pair.
+    pub fn contacts(&self) -> &[Contact] {
+        &self.contacts
+    }
+
+    /// The energy ledger after the last step.
+    pub fn ledger(&self) -> &EnergyLedger {
+        &self.ledger
+    }
+
+    /// World vertices at the last force evaluation (flat) and their offsets.
+    pub fn world_vertices(&self) -> (&[Point], &[u32]) {
+        (&self.vertices, &self.offsets)
+    }
+
+    /// Candidate pairs of the neighbour list.
+    pub fn candidate_pairs(&self) -> &[(u32, u32)] {
+        self.neighbours.pairs()
+    }
+
+    /// Number of neighbour-list rebuilds so far.
+    pub fn neighbour_rebuilds(&self) -> u64 {
+        self.neighbours.rebuilds()
+    }
+
+    /// Net force and torque on each particle at the last force evaluation.
+    pub fn net_forces(&self) -> (&[Vector], &[Real]) {
+        (&self.force, &self.torque)
+    }
+
+    /// The external loads of the last force evaluation.
+    pub fn point_loads(&self) -> &[PointLoad] {
+        &self.loads
+    }
+
+    /// Advances the packing by one time step under `loading`.
+    pub fn step(&mut self, loading: &mut dyn Loading) -> Result<(), DynamicsError> {
+        if !self.initialized {
+            self.evaluate(loading, 0.0)?;
+            self.integrator.set_acceleration(&self.acc, &self.alpha);
+            self.update_ledger_state();
+            self.ledger.initial = self.ledger.mechanical();
+            self.initialized = true;
+        }
+        let dt = self.dt();
+        self.integrator.predict(&mut self.particles, dt);
+        self.time += dt;
+        self.step += 1;
+        self.evaluate(loading, dt)?;
+        self.integrator
+            .correct(&mut self.particles, &self.acc, &self.alpha, dt);
+        self.update_ledger_state();
+        self.check_state()?;
+        Ok(())
+    }
+
+    /// Runs `steps` steps.
+    pub fn run(&mut self, steps: u64, loading: &mut dyn Loading) -> Result<(), DynamicsError> {
+        for _ in 0..steps {
+            self.step(loading)?;
+        }
+        Ok(())
+    }
+
+    fn update_world_vertices(&mut self) {
+        let p = &self.particles;
+        for k in 0..p.len() {
+            let pose = p.pose(k);
+            let (a, b) = (self.offsets[k] as usize, self.offsets[k + 1] as usize);
+            for (out, v) in self.vertices[a..b].iter_mut().zip(p.shape[k].vertices()) {
+                *out = pose * v;
+            }
+        }
+    }
+
+    /// Forces at the current (predicted) state; `dt` is the time since the previous evaluation
+    /// (0 for the initial one), used for the tangential springs and the ledger's integrals.
+    fn evaluate(&mut self, loading: &mut dyn Loading, dt: Real) -> Result<(), DynamicsError> {
+        self.update_world_vertices();
+        self.neighbours.update(
+            &self.vertices,
+            &self.offsets,
+            &self.particles.position,
+            &self.particles.angle,
+            &self.radii,
+        );
+
+        let p = &self.particles;
+        let params = self.config.contact;
+        let old = &self.contacts;
+        let vertices = &self.vertices;
+        let offsets = &self.offsets;
+        let new_contacts: Vec<Contact> = self
+            .neighbours
+            .pairs()
+            .par_iter()
+            .with_min_len(64)
+            .filter_map(|&(i, j)| {
+                let (iu, ju) = (i as usize, j as usize);
+                let va = &vertices[offsets[iu] as usize..offsets[iu + 1] as usize];
+                let vb = &vertices[offsets[ju] as usize..offsets[ju + 1] as usize];
+                let ov = overlap(va, &p.position[iu], vb, &p.position[ju])?;
+                let v_i = p.velocity[iu] + spin_cross(p.omega[iu], &ov.branch_a);
+                let v_j = p.velocity[ju] + spin_cross(p.omega[ju], &ov.branch_b);
+                let m_eff = reduced_mass(p.inv_mass[iu], p.inv_mass[ju]);
+                let history = if params.has_friction() {
+                    old.binary_search_by_key(&(i, j), |c| (c.i, c.j))
+                        .ok()
+                        .map(|k| &old[k].history)
+                } else {
+                    None
+                };
+                let (force, history) =
+                    contact_force(&ov, &(v_i - v_j), m_eff, &params, history, dt);
+                Some(Contact {
+                    i,
+                    j,
+                    overlap: ov,
+                    force,
+                    history,
+                })
+            })
+            .collect();
+        self.contacts = new_contacts;
+
+        self.force.fill(Vector::zeros());
+        self.torque.fill(0.0);
+        let mut elastic_n = 0.0;
+        let mut elastic_t = 0.0;
+        let mut viscous = 0.0;
+        let mut sliding = 0.0;
+        for c in &self.contacts {
+            let (i, j) = (c.i as usize, c.j as usize);
+            self.force[i] -= c.force.force;
+            self.force[j] += c.force.force;
+            self.torque[i] += c.force.torque_i;
+            self.torque[j] += c.force.torque_j;
+            elastic_n += 0.5 * c.force.fn_elastic * c.force.fn_elastic;
+            elastic_t += c.force.elastic_energy - 0.5 * c.force.fn_elastic * c.force.fn_elastic;
+            viscous += c.force.viscous_power;
+            sliding += c.force.sliding_loss;
+        }
+        self.check_overlaps()?;
+
+        self.loads.clear();
+        self.damped.clear();
+        {
+            let ctx = LoadContext {
+                step: self.step,
+                time: self.time,
+                particles: &self.particles,
+                vertices: &self.vertices,
+                offsets: &self.offsets,
+                pairs: self.neighbours.pairs(),
+                contacts: &self.contacts,
+            };
+            loading
+                .loads(&ctx, &mut self.loads, &mut self.damped)
+                .map_err(|message| DynamicsError::Loading {
+                    step: self.step,
+                    time: self.time,
+                    message,
+                })?;
+        }
+        let p = &self.particles;
+        let mut external_power = 0.0;
+        for l in &self.loads {
+            let k = l.particle as usize;
+            let r = l.point - p.position[k];
+            self.force[k] += l.force;
+            self.torque[k] += cross(&r, &l.force);
+            external_power += l.force.dot(&(p.velocity[k] + spin_cross(p.omega[k], &r)));
+        }
+        let boundary_damping = params.lambda * params.gamma;
+        for &k in &self.damped {
+            let k = k as usize;
+            let f = -p.velocity[k] * (boundary_damping * p.mass[k]);
+            self.force[k] += f;
+            viscous -= f.dot(&p.velocity[k]);
+        }
+
+        let lambda2 = params.lambda * params.lambda;
+        for k in 0..p.len() {
+            self.acc[k] = self.force[k] * (p.inv_mass[k] / lambda2);
+            self.alpha[k] = self.torque[k] * (p.inv_inertia[k] / lambda2);
+        }
+
+        self.ledger.elastic_normal = elastic_n;
+        self.ledger.elastic_tangential = elastic_t;
+        self.ledger.dissipated_viscous += viscous * dt;
+        self.ledger.dissipated_sliding += sliding;
+        self.ledger.external_work += external_power * dt;
+        Ok(())
+    }
+
+    fn update_ledger_state(&mut self) {
+        let p = &self.particles;
+        let lambda2 = self.config.contact.lambda * self.config.contact.lambda;
+        let mut et = 0.0;
+        let mut er = 0.0;
+        for k in 0..p.len() {
+            if p.is_fixed(k) {
+                continue;
+            }
+            et += 0.5 * lambda2 * p.mass[k] * p.velocity[k].norm_squared();
+            er += 0.5 * lambda2 * p.inertia[k] * p.omega[k] * p.omega[k];
+        }
+        self.ledger.kinetic_translation = et;
+        self.ledger.kinetic_rotation = er;
+    }
+
+    /// Suggested steps per period after a failure: twice the current value.
+    fn suggest(&self) -> Real {
+        (2.0 * self.config.steps_per_period).ceil()
+    }
+
+    fn check_overlaps(&self) -> Result<(), DynamicsError> {
+        let limit = self.config.max_overlap_fraction;
+        for c in &self.contacts {
+            let (i, j) = (c.i as usize, c.j as usize);
+            let smaller = self.particles.mass[i].min(self.particles.mass[j]);
+            let fraction = c.overlap.area / smaller;
+            if !(fraction <= limit) {
+                let cause = if c.overlap.crossings == 0 {
+                    "one polygon has passed into the other: the time step is too large or the \
+                     applied stress too high for k_n"
+                        .to_string()
+                } else {
+                    format!(
+                        "the applied stress is too high for k_n (σ/k_n should stay below 1 %), \
+                         or the time step is too large — try steps_per_period ≥ {}",
+                        self.suggest()
+                    )
+                };
+                return Err(DynamicsError::OverlapTooLarge {
+                    step: self.step,
+                    time: self.time,
+                    i: c.i,
+                    j: c.j,
+                    area: c.overlap.area,
+                    fraction,
+                    limit,
+                    cause,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn check_state(&self) -> Result<(), DynamicsError> {
+        let p = &self.particles;
+        for k in 0..p.len() {
+            let bad = if !(p.position[k].x.is_finite() && p.position[k].y.is_finite()) {
+                Some("position")
+            } else if !p.angle[k].is_finite() {
+                Some("angle")
+            } else if !(p.velocity[k].x.is_finite() && p.velocity[k].y.is_finite()) {
+                Some("velocity")
+            } else if !p.omega[k].is_finite() {
+                Some("angular velocity")
+            } else {
+                None
+            };
+            if let Some(quantity) = bad {
+                return Err(DynamicsError::NonFinite {
+                    step: self.step,
+                    time: self.time,
+                    particle: k,
+                    quantity,
+                    suggest: self.suggest(),
+                });
+            }
+        }
+        let l = &self.ledger;
+        let scale = l.scale();
+        // The absolute floor keeps round-off of a packing at rest from counting as growth.
+        let floor = 1e-14 * p.len() as Real;
+        if l.residual() > self.config.max_energy_residual * scale + floor {
+            let particle = (0..p.len())
+                .filter(|&k| !p.is_fixed(k))
+                .max_by(|&a, &b| {
+                    (p.mass[a] * p.velocity[a].norm_squared())
+                        .total_cmp(&(p.mass[b] * p.velocity[b].norm_squared()))
+                })
+                .unwrap_or(0);
+            return Err(DynamicsError::EnergyGrowth {
+                step: self.step,
+                time: self.time,
+                residual: l.residual(),
+                relative: l.residual() / scale,
+                scale,
+                particle,
+                suggest: self.suggest(),
+            });
+        }
+        Ok(())
+    }
+}

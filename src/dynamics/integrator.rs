@@ -1,0 +1,237 @@
+//! Time integrators of Eq. (3): the fifth-order Gear predictor–corrector and velocity Verlet.
+//!
+//! Both work on the struct-of-arrays state in place. A step is: `predict` (writes the state at
+//! which the forces are evaluated into `Particles`), force evaluation by the engine, `correct`
+//! (writes the state at the end of the step).
+
+use std::fmt;
+use std::str::FromStr;
+
+use crate::math::{Real, Vector};
+
+use super::particles::Particles;
+
+/// Which integrator a scene uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegratorKind {
+    /// Gear's predictor–corrector with six Nordsieck values (positions and five derivatives),
+    /// one correction per step: the usual choice in this group's codes.
+    Gear5,
+    /// Velocity Verlet; velocity-dependent forces are evaluated at a first-order velocity
+    /// prediction, which keeps the method second order.
+    Verlet,
+}
+
+impl IntegratorKind {
+    /// Every kind, for loops in studies and tests.
+    pub const ALL: [IntegratorKind; 2] = [IntegratorKind::Gear5, IntegratorKind::Verlet];
+
+    /// The scene-file name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            IntegratorKind::Gear5 => "gear5",
+            IntegratorKind::Verlet => "verlet",
+        }
+    }
+}
+
+impl fmt::Display for IntegratorKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for IntegratorKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "gear5" => Ok(IntegratorKind::Gear5),
+            "verlet" => Ok(IntegratorKind::Verlet),
+            other => Err(format!(
+                "unknown integrator {other:?}; allowed: \"gear5\", \"verlet\""
+            )),
+        }
+    }
+}
+
+/// Gear corrector coefficients for second-order equations with six values and
+/// velocity-dependent forces (Allen & Tildesley, App. E; 3/16 rather than 3/20 because the
+/// dashpots of Eq. (4) make the force depend on velocity).
+const GEAR: [Real; 6] = [
+    3.0 / 16.0,
+    251.0 / 360.0,
+    1.0,
+    11.0 / 18.0,
+    1.0 / 6.0,
+    1.0 / 60.0,
+];
+
+/// Higher time derivatives one integrator keeps between steps, per particle.
+#[derive(Clone, Debug, PartialEq)]
+pub enum IntegratorState {
+    Gear5 {
+        /// Derivatives 2..=5 of position: a, a', a'', a'''.
+        lin: [Vec<Vector>; 4],
+        /// Derivatives 2..=5 of the angle.
+        ang: [Vec<Real>; 4],
+        /// Predicted accelerations (kept for the correction).
+        lin_pred: Vec<Vector>,
+        ang_pred: Vec<Real>,
+    },
+    Verlet {
+        /// Accelerations at the start of the step.
+        lin: Vec<Vector>,
+        ang: Vec<Real>,
+        /// Positions' velocities at the start of the step.
+        v0: Vec<Vector>,
+        w0: Vec<Real>,
+    },
+}
+
+impl IntegratorState {
+    /// Zero higher derivatives for `n` particles (a packing at rest).
+    pub fn new(kind: IntegratorKind, n: usize) -> Self {
+        match kind {
+            IntegratorKind::Gear5 => IntegratorState::Gear5 {
+                lin: std::array::from_fn(|_| vec![Vector::zeros(); n]),
+                ang: std::array::from_fn(|_| vec![0.0; n]),
+                lin_pred: vec![Vector::zeros(); n],
+                ang_pred: vec![0.0; n],
+            },
+            IntegratorKind::Verlet => IntegratorState::Verlet {
+                lin: vec![Vector::zeros(); n],
+                ang: vec![0.0; n],
+                v0: vec![Vector::zeros(); n],
+                w0: vec![0.0; n],
+            },
+        }
+    }
+
+    /// The kind of this state.
+    pub fn kind(&self) -> IntegratorKind {
+        match self {
+            IntegratorState::Gear5 { .. } => IntegratorKind::Gear5,
+            IntegratorState::Verlet { .. } => IntegratorKind::Verlet,
+        }
+    }
+
+    /// Moves `p` to the state at which the forces of the step are evaluated.
+    pub fn predict(&mut self, p: &mut Particles, dt: Real) {
+        let n = p.len();
+        match self {
+            IntegratorState::Gear5 {
+                lin,
+                ang,
+                lin_pred,
+                ang_pred,
+            } => {
+                let (h2, h3, h4, h5) = (
+                    dt * dt / 2.0,
+                    dt.powi(3) / 6.0,
+                    dt.powi(4) / 24.0,
+                    dt.powi(5) / 120.0,
+                );
+                for k in 0..n {
+                    let [a, b, c, d] = [lin[0][k], lin[1][k], lin[2][k], lin[3][k]];
+                    p.position[k] += p.velocity[k] * dt + a * h2 + b * h3 + c * h4 + d * h5;
+                    p.velocity[k] += a * dt + b * h2 + c * h3 + d * h4;
+                    lin[0][k] = a + b * dt + c * h2 + d * h3;
+                    lin[1][k] = b + c * dt + d * h2;
+                    lin[2][k] = c + d * dt;
+                    lin_pred[k] = lin[0][k];
+                    let [a, b, c, d] = [ang[0][k], ang[1][k], ang[2][k], ang[3][k]];
+                    p.angle[k] += p.omega[k] * dt + a * h2 + b * h3 + c * h4 + d * h5;
+                    p.omega[k] += a * dt + b * h2 + c * h3 + d * h4;
+                    ang[0][k] = a + b * dt + c * h2 + d * h3;
+                    ang[1][k] = b + c * dt + d * h2;
+                    ang[2][k] = c + d * dt;
+                    ang_pred[k] = ang[0][k];
+                }
+            }
+            IntegratorState::Verlet { lin, ang, v0, w0 } => {
+                let h2 = dt * dt / 2.0;
+                for k in 0..n {
+                    v0[k] = p.velocity[k];
+                    w0[k] = p.omega[k];
+                    p.position[k] += p.velocity[k] * dt + lin[k] * h2;
+                    p.angle[k] += p.omega[k] * dt + ang[k] * h2;
+                    p.velocity[k] += lin[k] * dt;
+                    p.omega[k] += ang[k] * dt;
+                }
+            }
+        }
+    }
+
+    /// Completes the step from the accelerations evaluated at the predicted state.
+    pub fn correct(&mut self, p: &mut Particles, acc: &[Vector], alpha: &[Real], dt: Real) {
+        let n = p.len();
+        match self {
+            IntegratorState::Gear5 {
+                lin,
+                ang,
+                lin_pred,
+                ang_pred,
+            } => {
+                let h2 = dt * dt / 2.0;
+                let s = [
+                    GEAR[0] * h2,
+                    GEAR[1] * dt / 2.0,
+                    GEAR[2],
+                    GEAR[3] * 3.0 / dt,
+                    GEAR[4] * 12.0 / (dt * dt),
+                    GEAR[5] * 60.0 / (dt * dt * dt),
+                ];
+                for k in 0..n {
+                    let da = acc[k] - lin_pred[k];
+                    p.position[k] += da * s[0];
+                    p.velocity[k] += da * s[1];
+                    lin[0][k] += da * s[2];
+                    lin[1][k] += da * s[3];
+                    lin[2][k] += da * s[4];
+                    lin[3][k] += da * s[5];
+                    let dw = alpha[k] - ang_pred[k];
+                    p.angle[k] += dw * s[0];
+                    p.omega[k] += dw * s[1];
+                    ang[0][k] += dw * s[2];
+                    ang[1][k] += dw * s[3];
+                    ang[2][k] += dw * s[4];
+                    ang[3][k] += dw * s[5];
+                }
+            }
+            IntegratorState::Verlet { lin, ang, v0, w0 } => {
+                for k in 0..n {
+                    p.velocity[k] = v0[k] + (lin[k] + acc[k]) * (dt / 2.0);
+                    p.omega[k] = w0[k] + (ang[k] + alpha[k]) * (dt / 2.0);
+                    lin[k] = acc[k];
+                    ang[k] = alpha[k];
+                }
+            }
+        }
+    }
+
+    /// Current accelerations (linear, angular) of particle `k`.
+    pub fn acceleration(&self, k: usize) -> (Vector, Real) {
+        match self {
+            IntegratorState::Gear5 { lin, ang, .. } => (lin[0][k], ang[0][k]),
+            IntegratorState::Verlet { lin, ang, .. } => (lin[k], ang[k]),
+        }
+    }
+}
+
+impl IntegratorState {
+    /// Sets the accelerations of the current state (after the engine evaluated the forces of
+    /// the initial state), so that the first step starts from the true a(0).
+    pub fn set_acceleration(&mut self, acc: &[Vector], alpha: &[Real]) {
+        match self {
+            IntegratorState::Gear5 { lin, ang, .. } => {
+                lin[0].copy_from_slice(acc);
+                ang[0].copy_from_slice(alpha);
+            }
+            IntegratorState::Verlet { lin, ang, .. } => {
+                lin.copy_from_slice(acc);
+                ang.copy_from_slice(alpha);
+            }
+        }
+    }
+}

@@ -1,0 +1,15 @@
+//! Newton's equations of the polygons, Eq. (3) in its dimensionless form
+//! λ² m ẍ = −Σ_c f^c − Σ_b (σ/k_n) f^b, integrated in time.
+
+pub mod energy;
+pub mod engine;
+pub mod integrator;
+pub mod particles;
+
+pub use energy::EnergyLedger;
+pub use engine::{
+    Contact, DEFAULT_STEPS_PER_PERIOD, DynamicsError, Engine, EngineConfig, LoadContext, Loading,
+    PointLoad, Unloaded,
+};
+pub use integrator::{IntegratorKind, IntegratorState};
+pub use particles::Particles;

@@ -1,0 +1,21 @@
+//! Convex polygons and the overlap of two of them (Sec. II A, Fig. 1).
+
+mod overlap;
+pub mod parry_bridge;
+mod polygon;
+
+pub use overlap::{Overlap, intersection_polygon, overlap};
+pub use polygon::{Aabb, ConvexPolygon, MAX_VERTICES, area_centroid};
+
+/// What can be wrong with a polygon handed to the geometry.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum GeometryError {
+    #[error("a polygon needs at least 3 distinct vertices, got {0}")]
+    TooFewVertices(usize),
+    #[error("a polygon may have at most {max} vertices, got {0}", max = MAX_VERTICES)]
+    TooManyVertices(usize),
+    #[error("polygon vertices must run counter-clockwise with positive area (signed area {area})")]
+    NotCounterClockwise { area: f64 },
+    #[error("polygon is not strictly convex at vertex {vertex}")]
+    NotConvex { vertex: usize },
+}

@@ -1,0 +1,34 @@
+//! The engine's one set of math types: f64 throughout (DESIGN.md §6).
+
+/// The scalar type of every physical quantity in the engine.
+pub type Real = f64;
+/// A displacement, velocity or force in the plane.
+pub type Vector = nalgebra::Vector2<Real>;
+/// A position in the plane.
+pub type Point = nalgebra::Point2<Real>;
+/// A rigid motion of the plane (rotation then translation): `world_from_body`.
+pub type Isometry = nalgebra::Isometry2<Real>;
+
+/// z-component of the cross product of two plane vectors.
+#[inline(always)]
+pub fn cross(a: &Vector, b: &Vector) -> Real {
+    a.x * b.y - a.y * b.x
+}
+
+/// `v` rotated by −90° (clockwise): for a counter-clockwise polygon edge, its outward normal.
+#[inline(always)]
+pub fn rot_cw(v: &Vector) -> Vector {
+    Vector::new(v.y, -v.x)
+}
+
+/// `v` rotated by +90° (counter-clockwise).
+#[inline(always)]
+pub fn rot_ccw(v: &Vector) -> Vector {
+    Vector::new(-v.y, v.x)
+}
+
+/// z-component of ω ẑ × ℓ as a plane vector: the velocity of a point at branch ℓ of a body spinning at ω.
+#[inline(always)]
+pub fn spin_cross(omega: Real, l: &Vector) -> Vector {
+    Vector::new(-omega * l.y, omega * l.x)
+}

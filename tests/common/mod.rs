@@ -1,0 +1,74 @@
+//! Small builders shared by the integration tests.
+#![allow(dead_code)]
+
+use polypack::dynamics::{Engine, EngineConfig, IntegratorKind, Particles};
+use polypack::geometry::ConvexPolygon;
+use polypack::math::{Point, Real};
+use polypack::sample::{Sample, SampleSpec};
+
+/// A w × h rectangle centred on its centroid.
+pub fn rectangle(w: Real, h: Real) -> ConvexPolygon {
+    let pts = [
+        Point::new(-w / 2.0, -h / 2.0),
+        Point::new(w / 2.0, -h / 2.0),
+        Point::new(w / 2.0, h / 2.0),
+        Point::new(-w / 2.0, h / 2.0),
+    ];
+    ConvexPolygon::from_world_vertices(&pts)
+        .expect("a rectangle")
+        .0
+}
+
+/// A regular polygon with `n` vertices and circumradius `r`.
+pub fn regular(n: usize, r: Real) -> ConvexPolygon {
+    let pts: Vec<Point> = (0..n)
+        .map(|k| {
+            let t = std::f64::consts::TAU * k as Real / n as Real;
+            Point::new(r * t.cos(), r * t.sin())
+        })
+        .collect();
+    ConvexPolygon::from_world_vertices(&pts)
+        .expect("a regular polygon")
+        .0
+}
+
+/// The 10 × 10 Voronoi sample (or another size) scaled about its centre by `scale` < 1 so that
+/// neighbours overlap: a dense packing with every contact closed.
+pub fn compressed_sample(nx: u32, ny: u32, seed: u64, scale: Real) -> Particles {
+    let sample = Sample::generate(&SampleSpec { nx, ny, seed }).expect("a valid sample");
+    let mut p = Particles::from_sample(&sample);
+    let c = Point::new(nx as Real / 2.0, ny as Real / 2.0);
+    for x in &mut p.position {
+        *x = c + (*x - c) * scale;
+    }
+    p
+}
+
+/// An engine configuration with the given integrator and steps per period.
+pub fn config(integrator: IntegratorKind, steps_per_period: Real) -> EngineConfig {
+    EngineConfig {
+        integrator,
+        steps_per_period,
+        ..EngineConfig::default()
+    }
+}
+
+/// Bit pattern of the whole state, for determinism comparisons.
+pub fn state_bits(e: &Engine) -> Vec<u64> {
+    let p = &e.particles;
+    let mut out = Vec::new();
+    for k in 0..p.len() {
+        out.extend([
+            p.position[k].x.to_bits(),
+            p.position[k].y.to_bits(),
+            p.angle[k].to_bits(),
+            p.velocity[k].x.to_bits(),
+            p.velocity[k].y.to_bits(),
+            p.omega[k].to_bits(),
+        ]);
+    }
+    for c in e.contacts() {
+        out.extend([c.i as u64, c.j as u64, c.history.xi.to_bits()]);
+    }
+    out
+}
