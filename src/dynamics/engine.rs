@@ -55,6 +55,14 @@ impl Default for EngineConfig {
 /// measurement it is chosen from).
 pub const DEFAULT_STEPS_PER_PERIOD: Real = 20.0;
 
+/// An estimate of the steps per period λ that keep the stiffest contact resolved: a particle
+/// of mass m between two neighbours on opposite faces (stiffness 2 in units of k_n) oscillates at
+/// ω = √(2/m)/λ, and ω dt ≤ ½ keeps both integrators well inside their stability limits
+/// (2 for Verlet). So steps_per_period ≥ 2√(2/m_min).
+pub fn stable_steps_per_period(m_min: Real) -> Real {
+    2.0 * (2.0 / m_min).sqrt()
+}
+
 impl EngineConfig {
     /// The time step dt = λ / steps_per_period, in units of t0.
     pub fn dt(&self) -> Real {
@@ -451,9 +459,20 @@ impl Engine {
         self.ledger.kinetic_rotation = er;
     }
 
-    /// Suggested steps per period after a failure: twice the current value.
+    /// Suggested steps per period after a failure: the larger of twice the current value and
+    /// [`stable_steps_per_period`] for the lightest particle.
     fn suggest(&self) -> Real {
-        (2.0 * self.config.steps_per_period).ceil()
+        let p = &self.particles;
+        let m_min = (0..p.len())
+            .filter(|&k| !p.is_fixed(k))
+            .map(|k| p.mass[k])
+            .fold(Real::INFINITY, Real::min);
+        let estimate = if m_min.is_finite() {
+            stable_steps_per_period(m_min)
+        } else {
+            0.0
+        };
+        (2.0 * self.config.steps_per_period).max(estimate).ceil()
     }
 
     fn check_overlaps(&self) -> Result<(), DynamicsError> {

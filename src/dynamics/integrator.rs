@@ -235,3 +235,64 @@ impl IntegratorState {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Point;
+
+    /// A harmonic oscillator ẍ = −x (with optional damping −c ẋ) integrated to t = 2π.
+    fn oscillator_error(kind: IntegratorKind, steps: usize, c: Real) -> Real {
+        let mut p = Particles::new();
+        let shape = crate::geometry::ConvexPolygon::from_world_vertices(&[
+            Point::new(0.0, 0.0),
+            Point::new(1.0, 0.0),
+            Point::new(0.0, 1.0),
+        ])
+        .unwrap()
+        .0;
+        p.push(shape, Point::new(1.0, 0.0), 0.0);
+        let force = |p: &Particles| -> (Vec<Vector>, Vec<Real>) {
+            (
+                vec![-p.position[0].coords - p.velocity[0] * c],
+                vec![-p.angle[0] - p.omega[0] * c],
+            )
+        };
+        p.angle[0] = 1.0;
+        let mut s = IntegratorState::new(kind, 1);
+        let (a, al) = force(&p);
+        s.set_acceleration(&a, &al);
+        let t_end = std::f64::consts::TAU;
+        let dt = t_end / steps as Real;
+        for _ in 0..steps {
+            s.predict(&mut p, dt);
+            let (a, al) = force(&p);
+            s.correct(&mut p, &a, &al, dt);
+        }
+        // Exact: x(t) = e^{−ct/2}(cos wt + c/(2w) sin wt), w = √(1 − c²/4).
+        let w = (1.0 - c * c / 4.0).sqrt();
+        let exact =
+            (-c * t_end / 2.0).exp() * ((w * t_end).cos() + c / (2.0 * w) * (w * t_end).sin());
+        (p.position[0].x - exact)
+            .abs()
+            .max((p.angle[0] - exact).abs())
+    }
+
+    #[test]
+    fn orders_on_a_harmonic_oscillator() {
+        // Measured: Verlet 2.0 damped (4.0 undamped, at a full period); Gear 4.2 undamped and
+        // 2.0 with velocity-dependent forces, whose error is still ~200× below Verlet's.
+        for (c, gear_order) in [(0.0, 4.0), (0.3, 2.0)] {
+            for (kind, expected) in [
+                (IntegratorKind::Verlet, 2.0),
+                (IntegratorKind::Gear5, gear_order),
+            ] {
+                let e1 = oscillator_error(kind, 200, c);
+                let e2 = oscillator_error(kind, 400, c);
+                let order = (e1 / e2).log2();
+                eprintln!("{kind} c = {c}: errors {e1:.3e} {e2:.3e}, order {order:.2}");
+                assert!(order > expected - 0.3, "{kind} c = {c}: order {order:.2}");
+            }
+        }
+    }
+}

@@ -86,33 +86,37 @@ impl EdgeIntervals {
     }
 }
 
-/// Clips every edge of `sub` against the half-planes of `clip` (both counter-clockwise).
-/// Returns `None` when an edge line of `clip` separates the polygons.
+/// Clips every edge of `sub` against the half-planes of `clip` (both counter-clockwise) into
+/// `iv`. Returns `false` when an edge line of `clip` separates the polygons.
 /// `sub_is_first` decides collinear same-direction edges: kept for the first polygon, dropped
 /// for the second, so that a shared segment of ∂P is counted once.
 #[inline(always)]
-fn clip_edges(sub: &[Point], clip: &[Point], sub_is_first: bool) -> Option<EdgeIntervals> {
+fn clip_edges(sub: &[Point], clip: &[Point], sub_is_first: bool, iv: &mut EdgeIntervals) -> bool {
     let n = sub.len();
     let m = clip.len();
-    let mut iv = EdgeIntervals {
-        t_in: [0.0; MAX_VERTICES],
-        t_out: [1.0; MAX_VERTICES],
-    };
-    let mut f = [0.0; MAX_VERTICES];
+    iv.t_in[..n].fill(0.0);
+    iv.t_out[..n].fill(1.0);
+    let mut f = [0.0; MAX_VERTICES + 1];
     for j in 0..m {
         let b0 = clip[j];
         let e = clip[if j + 1 == m { 0 } else { j + 1 }] - b0;
         let mut any_inside = false;
+        let mut all_inside = true;
         for i in 0..n {
-            f[i] = cross(&e, &(sub[i] - b0));
-            any_inside |= f[i] >= 0.0;
+            let v = cross(&e, &(sub[i] - b0));
+            f[i] = v;
+            any_inside |= v >= 0.0;
+            all_inside &= v > 0.0;
         }
         if !any_inside {
-            return None;
+            return false;
         }
+        if all_inside {
+            continue;
+        }
+        f[n] = f[0];
         for i in 0..n {
-            let f0 = f[i];
-            let f1 = f[if i + 1 == n { 0 } else { i + 1 }];
+            let (f0, f1) = (f[i], f[i + 1]);
             if f0 >= 0.0 && f1 >= 0.0 {
                 if f0 == 0.0 && f1 == 0.0 && !sub_is_first {
                     let es = sub[if i + 1 == n { 0 } else { i + 1 }] - sub[i];
@@ -123,13 +127,13 @@ fn clip_edges(sub: &[Point], clip: &[Point], sub_is_first: bool) -> Option<EdgeI
                 }
                 continue;
             }
-            if f0 < 0.0 && f1 < 0.0 {
-                iv.t_in[i] = 1.0;
-                iv.t_out[i] = 0.0;
-                continue;
-            }
-            // One end strictly inside, the other strictly outside: f0 − f1 ≠ 0.
-            let t = f0 / (f0 - f1);
+            // Both outside: empty (t_in = 2 > t_out). One end strictly inside, the other
+            // strictly outside: f0 − f1 ≠ 0 and t* = f0/(f0 − f1) ∈ [0, 1].
+            let t = if (f0 < 0.0) == (f1 < 0.0) {
+                2.0
+            } else {
+                f0 / (f0 - f1)
+            };
             if f0 < 0.0 {
                 iv.t_in[i] = iv.t_in[i].max(t);
             } else {
@@ -137,7 +141,7 @@ fn clip_edges(sub: &[Point], clip: &[Point], sub_is_first: bool) -> Option<EdgeI
             }
         }
     }
-    Some(iv)
+    true
 }
 
 /// Running Green's-theorem sums over the pieces of ∂P, about a local origin.
@@ -172,8 +176,17 @@ impl BoundarySums {
 pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> Option<Overlap> {
     debug_assert!(a.len() >= 3 && a.len() <= MAX_VERTICES);
     debug_assert!(b.len() >= 3 && b.len() <= MAX_VERTICES);
-    let in_b = clip_edges(a, b, true)?;
-    let in_a = clip_edges(b, a, false)?;
+    let mut in_b = EdgeIntervals {
+        t_in: [0.0; MAX_VERTICES],
+        t_out: [1.0; MAX_VERTICES],
+    };
+    let mut in_a = EdgeIntervals {
+        t_in: [0.0; MAX_VERTICES],
+        t_out: [1.0; MAX_VERTICES],
+    };
+    if !clip_edges(a, b, true, &mut in_b) || !clip_edges(b, a, false, &mut in_a) {
+        return None;
+    }
 
     let n = a.len();
     let m = b.len();
@@ -187,7 +200,6 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
     };
     let mut normal_a = Vector::zeros();
     // Entry and exit points of the arcs of ∂A inside B.
-    let mut crossing_points = [Point::origin(); 2 * MAX_VERTICES];
     let mut n_cross = 0;
     let mut first_entry = None;
     let mut first_exit = None;
@@ -205,12 +217,10 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
         let prev = if i == 0 { n - 1 } else { i - 1 };
         let next = if i + 1 == n { 0 } else { i + 1 };
         if t0 > 0.0 || !(in_b.nonempty(prev) && in_b.t_out[prev] == 1.0) {
-            crossing_points[n_cross] = p;
             n_cross += 1;
             first_entry.get_or_insert(p);
         }
         if t1 < 1.0 || !(in_b.nonempty(next) && in_b.t_in[next] == 0.0) {
-            crossing_points[n_cross] = q;
             n_cross += 1;
             first_exit.get_or_insert(q);
         }
@@ -254,22 +264,11 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
     };
     let tangent = rot_ccw(&normal);
 
-    let (c1, c2) =
-        match (n_cross, first_entry, first_exit) {
-            (2, Some(entry), Some(exit)) => (entry, exit),
-            (0, _, _) => (point, point),
-            _ => {
-                let along = |p: &Point| tangent.dot(&p.coords);
-                let pts = &crossing_points[..n_cross];
-                let lo = pts.iter().copied().fold(pts[0], |best, p| {
-                    if along(&p) < along(&best) { p } else { best }
-                });
-                let hi = pts.iter().copied().fold(pts[0], |best, p| {
-                    if along(&p) > along(&best) { p } else { best }
-                });
-                (lo, hi)
-            }
-        };
+    let (c1, c2) = match (n_cross, first_entry, first_exit) {
+        (2, Some(entry), Some(exit)) => (entry, exit),
+        (0, _, _) => (point, point),
+        _ => extreme_crossings(a, &in_b, &tangent),
+    };
 
     Some(Overlap {
         area,
@@ -284,6 +283,39 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
         branch_a: point - center_a,
         branch_b: point - center_b,
     })
+}
+
+/// The crossing points of ∂A with ∂B that lie farthest apart along `tangent` (the rare case of
+/// more than two crossings; recomputed here so that the common case stores none).
+fn extreme_crossings(a: &[Point], in_b: &EdgeIntervals, tangent: &Vector) -> (Point, Point) {
+    let n = a.len();
+    let mut lo: Option<Point> = None;
+    let mut hi: Option<Point> = None;
+    let mut consider = |p: Point| {
+        let s = tangent.dot(&p.coords);
+        if lo.is_none_or(|q| s < tangent.dot(&q.coords)) {
+            lo = Some(p);
+        }
+        if hi.is_none_or(|q| s > tangent.dot(&q.coords)) {
+            hi = Some(p);
+        }
+    };
+    for i in 0..n {
+        if !in_b.nonempty(i) {
+            continue;
+        }
+        let prev = if i == 0 { n - 1 } else { i - 1 };
+        let next = if i + 1 == n { 0 } else { i + 1 };
+        let e = a[next] - a[i];
+        if in_b.t_in[i] > 0.0 || !(in_b.nonempty(prev) && in_b.t_out[prev] == 1.0) {
+            consider(a[i] + e * in_b.t_in[i]);
+        }
+        if in_b.t_out[i] < 1.0 || !(in_b.nonempty(next) && in_b.t_in[next] == 0.0) {
+            consider(a[i] + e * in_b.t_out[i]);
+        }
+    }
+    let lo = lo.expect("more than two crossings were counted");
+    (lo, hi.unwrap_or(lo))
 }
 
 /// The overlap polygon A ∩ B itself (Sutherland–Hodgman), counter-clockwise; empty when the

@@ -72,3 +72,31 @@ pub fn state_bits(e: &Engine) -> Vec<u64> {
     }
     out
 }
+
+/// A body force pulling every particle toward `centre` with strength `g` (times its mass):
+/// keeps a compressed packing together without a membrane.
+pub struct Confinement {
+    pub centre: Point,
+    pub g: Real,
+}
+
+impl polypack::dynamics::Loading for Confinement {
+    fn loads(
+        &mut self,
+        ctx: &polypack::dynamics::LoadContext<'_>,
+        loads: &mut Vec<polypack::dynamics::PointLoad>,
+        _damped: &mut Vec<u32>,
+    ) -> Result<(), String> {
+        let p = ctx.particles;
+        for k in 0..p.len() {
+            let d = self.centre - p.position[k];
+            let n = d.norm().max(1e-12);
+            loads.push(polypack::dynamics::PointLoad {
+                particle: k as u32,
+                point: p.position[k],
+                force: d / n * (self.g * p.mass[k]),
+            });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,133 @@
+//! The membrane segments and the boundary loads they carry (Sec. II B; DESIGN.md §2).
+//!
+//! Each segment m_a m_{a+1} carries f = −Σ·N^out, with Σ = diag(σ3, σ1) (compression positive;
+//! axis 1 vertical, 3 horizontal) and N^out = rot_cw(m_{a+1} − m_a) its outward normal times its
+//! length (the membrane runs counter-clockwise), so compression pushes inward. This is the
+//! paper's f = σ N with N the counter-clockwise rotation of the segment.
+//!
+//! # A and B segments, and the cases the paper leaves open
+//! - **A type**: both ends belong to one particle. The whole force acts at the midpoint, on that
+//!   particle. This covers the paper's A segments (the two ends are consecutive contour points,
+//!   so the segment lies along one edge of the particle the first one belongs to) and also a
+//!   segment whose two ends belong to the same particle without lying along one edge: for a
+//!   rigid particle, f at the midpoint and f/2 at each end are the same force and torque, so the
+//!   choice between "A" and "B" there changes nothing physical, and A is recorded.
+//! - **B type**: the ends belong to two particles. Half the force acts at each end, on the
+//!   particle that end belongs to.
+//! - **Crossing points** lie on two polygons. They belong to the polygon the contour follows
+//!   from them on (see [`ContourPoint::particle`]), which is the polygon whose edge the next
+//!   piece of the contour runs along.
+//!
+//! Net force and torque do not depend on these choices: a closed membrane under a constant
+//! symmetric Σ has zero resultant and zero moment (∮ N ds = 0, and Σ symmetric kills the moment).
+
+use crate::math::{Point, Real, Vector, rot_cw};
+
+use super::{ContourPoint, Membrane};
+
+/// How a membrane segment passes its force to the particles.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SegmentKind {
+    /// Both ends on `particle`: the force at the midpoint.
+    A { particle: u32 },
+    /// Ends on two particles: half the force at each end.
+    B { start_particle: u32, end_particle: u32 },
+}
+
+/// One membrane segment: from contour point `start` to contour point `end` (indices into the
+/// contour; the last segment ends at 0).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Segment {
+    pub start: u32,
+    pub end: u32,
+    pub kind: SegmentKind,
+}
+
+/// One boundary force, applied at `point` (world) on `particle`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoundaryLoad {
+    pub particle: u32,
+    pub point: Point,
+    pub force: Vector,
+}
+
+/// The A/B types of the segments between consecutive membrane vertices (contour indices).
+pub(crate) fn classify(contour: &[ContourPoint], vertices: &[u32]) -> Vec<Segment> {
+    let n = contour.len();
+    let m = vertices.len();
+    (0..m)
+        .map(|a| {
+            let i = vertices[a] as usize;
+            let j = vertices[(a + 1) % m] as usize;
+            let (p, q) = (contour[i].particle, contour[j].particle);
+            let consecutive = (i + 1) % n == j;
+            let kind = if consecutive || p == q {
+                SegmentKind::A { particle: p }
+            } else {
+                SegmentKind::B {
+                    start_particle: p,
+                    end_particle: q,
+                }
+            };
+            Segment {
+                start: i as u32,
+                end: j as u32,
+                kind,
+            }
+        })
+        .collect()
+}
+
+/// The boundary loads for the dimensionless stresses `s3 = σ3/k_n` (horizontal) and
+/// `s1 = σ1/k_n` (vertical), compression positive, on the membrane as built. `out` is cleared
+/// first; A segments give one load, B segments two.
+pub fn boundary_loads(membrane: &Membrane, s3: Real, s1: Real, out: &mut Vec<BoundaryLoad>) {
+    let points = membrane.points();
+    boundary_loads_at(membrane, &points, s3, s1, out);
+}
+
+/// As [`boundary_loads`], with the membrane vertices at `points` (one per membrane vertex, e.g.
+/// from [`Membrane::place`] in a later state): the segments and their owners stay those of the
+/// build, the geometry is the current one. Panics if `points.len() != membrane.len()`.
+pub fn boundary_loads_at(
+    membrane: &Membrane,
+    points: &[Point],
+    s3: Real,
+    s1: Real,
+    out: &mut Vec<BoundaryLoad>,
+) {
+    assert_eq!(
+        points.len(),
+        membrane.len(),
+        "one point per membrane vertex"
+    );
+    out.clear();
+    let m = points.len();
+    for (a, segment) in membrane.segments().iter().enumerate() {
+        let (start, end) = (points[a], points[(a + 1) % m]);
+        let normal_out = rot_cw(&(end - start));
+        let force = -Vector::new(s3 * normal_out.x, s1 * normal_out.y);
+        match segment.kind {
+            SegmentKind::A { particle } => out.push(BoundaryLoad {
+                particle,
+                point: nalgebra::center(&start, &end),
+                force,
+            }),
+            SegmentKind::B {
+                start_particle,
+                end_particle,
+            } => {
+                out.push(BoundaryLoad {
+                    particle: start_particle,
+                    point: start,
+                    force: force * 0.5,
+                });
+                out.push(BoundaryLoad {
+                    particle: end_particle,
+                    point: end,
+                    force: force * 0.5,
+                });
+            }
+        }
+    }
+}

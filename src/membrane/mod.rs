@@ -1,0 +1,245 @@
+//! The flexible membrane of Sec. II B: the boundary contour of the packing (Fig. 2), the membrane
+//! stretched over it by Åström's bending criterion (Fig. 3), its A- and B-type segments, the
+//! boundary loads f = −Σ·N^out they carry (DESIGN.md §2), and the sample strain measured on the
+//! membrane's material points (DESIGN.md §3).
+//!
+//! # Pipeline
+//! 1. [`Contour::walk`] traces the outer boundary of the union of the polygons counter-clockwise
+//!    from the lowest vertex, switching polygon at the first point where the current edge enters a
+//!    neighbour (module [`contour`]).
+//! 2. [`membrane_vertices`] starts from the convex hull of the contour points and inserts contour
+//!    points while their bending angle reaches the threshold θ_th (module [`refine`]).
+//! 3. [`Membrane::build`] does both and classifies each membrane segment as A or B type
+//!    (module [`forces`]); [`boundary_loads`] turns the segments into forces on particles.
+//! 4. [`average_displacement_gradient`] measures the strain between two placements of the
+//!    membrane's material points (module [`strain`]).
+//!
+//! # Ownership of contour points
+//! Every contour point belongs to exactly one particle, the one whose boundary the contour follows
+//! *from* that point on ([`ContourPoint::particle`], along its edge [`ContourPoint::edge`]). A
+//! crossing point lies on two polygons; it belongs to the polygon the walk switches *to* there,
+//! and the polygon it leaves is recorded in [`PointKind::Crossing::other`]. The same owner is
+//! used for the point's body coordinates (its material point) and for the half-load a B-type
+//! segment puts there, so every load a particle receives sits on that particle's boundary.
+
+pub mod contour;
+pub mod forces;
+pub mod refine;
+pub mod strain;
+
+pub use contour::{Contour, ContourPoint, PointKind, RELATIVE_TOLERANCE};
+pub use forces::{BoundaryLoad, Segment, SegmentKind, boundary_loads, boundary_loads_at};
+pub use refine::{bending_angle, membrane_vertices};
+pub use strain::{
+    average_displacement_gradient, axial_strain, enclosed_area, extents, lateral_strain,
+};
+
+use crate::math::{Isometry, Point, Real};
+
+/// Table I: the threshold bending angle θ_th = 0.25π.
+pub const DEFAULT_THETA_TH: Real = 0.25 * std::f64::consts::PI;
+
+/// What can stop the membrane from being built. Each variant names the particle (and where
+/// useful the vertex or position) that caused it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MembraneError {
+    #[error("no particles: the membrane needs at least one polygon")]
+    NoParticles,
+    #[error(
+        "vertex offsets must have one entry per particle plus one ({expected} for {particles} \
+         particles), start at 0, never decrease and end at the vertex count {vertices}; got \
+         {got} entries ({problem})"
+    )]
+    BadOffsets {
+        particles: usize,
+        expected: usize,
+        got: usize,
+        vertices: usize,
+        problem: &'static str,
+    },
+    #[error("particle {particle} has {count} vertices; a polygon needs at least 3")]
+    TooFewVertices { particle: u32, count: usize },
+    #[error("particle {particle} has a non-finite vertex {vertex} at ({x}, {y}): did it fly away?")]
+    NonFiniteVertex {
+        particle: u32,
+        vertex: usize,
+        x: Real,
+        y: Real,
+    },
+    #[error("neighbour pair ({i}, {j}) is invalid: both must be distinct particle ids below {particles}")]
+    BadPair { i: u32, j: u32, particles: usize },
+    #[error(
+        "the boundary walk did not close after {steps} steps; it was on particle {particle} at \
+         ({x}, {y}). The polygons are probably not simple counter-clockwise convex polygons, or \
+         overlap far beyond the contact law's range"
+    )]
+    WalkDidNotClose {
+        particle: u32,
+        x: Real,
+        y: Real,
+        steps: usize,
+    },
+    #[error(
+        "the boundary contour has only {points} distinct points (starting on particle \
+         {particle}); a membrane needs at least 3 that are not collinear"
+    )]
+    DegenerateContour { points: usize, particle: u32 },
+    #[error("the bending threshold θ_th = {0} must be a finite angle in [0, π]")]
+    BadThreshold(Real),
+}
+
+/// A material point of the membrane: a point fixed in one particle's body frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaterialPoint {
+    pub particle: u32,
+    /// Position in the particle's body frame.
+    pub body: Point,
+}
+
+/// The membrane of Sec. II B in one state of the packing: the boundary contour, the contour
+/// points the membrane touches (its vertices, counter-clockwise, the first is the contour's start
+/// at the lowest vertex) and its segments with their A/B types.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Membrane {
+    contour: Contour,
+    /// Contour indices of the membrane vertices, strictly increasing, starting at 0.
+    vertices: Vec<u32>,
+    /// `segments[a]` joins membrane vertex `a` to vertex `a + 1` (the last one back to vertex 0).
+    segments: Vec<Segment>,
+    theta_th: Real,
+}
+
+impl Membrane {
+    /// Walks the boundary contour and stretches the membrane over it (Sec. II B, Figs. 2–3).
+    ///
+    /// - `vertices`, `offsets`: world vertices of every polygon, counter-clockwise; particle `k`
+    ///   owns `vertices[offsets[k]..offsets[k + 1]]`.
+    /// - `world_from_body`: each particle's pose, used only to express contour points in body
+    ///   frames (their material points).
+    /// - `pairs`: candidate neighbour pairs `(i, j)`, e.g. those whose bounding boxes touch; a pair
+    ///   may be given in either order and more than once. Pairs that do not actually touch (within
+    ///   the walk's tolerance, see [`Contour::walk`]) are dropped.
+    /// - `theta_th`: the bending threshold in [0, π]; π gives the convex hull ([`membrane_vertices`]).
+    ///
+    /// Particles that are not connected to the main cluster are ignored and listed by
+    /// [`Contour::detached`].
+    pub fn build(
+        vertices: &[Point],
+        offsets: &[usize],
+        world_from_body: &[Isometry],
+        pairs: &[(u32, u32)],
+        theta_th: Real,
+    ) -> Result<Membrane, MembraneError> {
+        if !(theta_th.is_finite() && (0.0..=std::f64::consts::PI).contains(&theta_th)) {
+            return Err(MembraneError::BadThreshold(theta_th));
+        }
+        let contour = Contour::walk(vertices, offsets, world_from_body, pairs)?;
+        let positions: Vec<Point> = contour.points().iter().map(|c| c.pos).collect();
+        let vertices = membrane_vertices(&positions, theta_th, contour.tolerance()).ok_or(
+            MembraneError::DegenerateContour {
+                points: positions.len(),
+                particle: contour.points()[0].particle,
+            },
+        )?;
+        let segments = forces::classify(contour.points(), &vertices);
+        Ok(Membrane {
+            contour,
+            vertices,
+            segments,
+            theta_th,
+        })
+    }
+
+    /// The boundary contour the membrane was stretched over.
+    pub fn contour(&self) -> &Contour {
+        &self.contour
+    }
+
+    /// Contour indices of the membrane vertices m_1, m_2, …: strictly increasing, the first is 0.
+    pub fn vertex_indices(&self) -> &[u32] {
+        &self.vertices
+    }
+
+    /// Number of membrane vertices (= number of segments).
+    pub fn len(&self) -> usize {
+        self.vertices.len()
+    }
+
+    /// Always false: a membrane has at least three vertices.
+    pub fn is_empty(&self) -> bool {
+        self.vertices.is_empty()
+    }
+
+    /// The segments m_a m_{a+1}, with their A/B types.
+    pub fn segments(&self) -> &[Segment] {
+        &self.segments
+    }
+
+    /// The threshold bending angle it was built with.
+    pub fn theta_th(&self) -> Real {
+        self.theta_th
+    }
+
+    /// The membrane vertex `a` as a contour point.
+    pub fn vertex(&self, a: usize) -> &ContourPoint {
+        &self.contour.points()[self.vertices[a] as usize]
+    }
+
+    /// World positions of the membrane vertices in the state it was built in, counter-clockwise.
+    pub fn points(&self) -> Vec<Point> {
+        (0..self.len()).map(|a| self.vertex(a).pos).collect()
+    }
+
+    /// The membrane vertices as material points (owner particle, body-frame position), in order.
+    pub fn material_points(&self) -> Vec<MaterialPoint> {
+        (0..self.len())
+            .map(|a| {
+                let c = self.vertex(a);
+                MaterialPoint {
+                    particle: c.particle,
+                    body: c.body,
+                }
+            })
+            .collect()
+    }
+
+    /// Places the membrane's material points with the particle poses `world_from_body` (any
+    /// state of the same packing) into `out` (cleared first): each vertex moves rigidly with its
+    /// particle. Panics if a pose is missing.
+    pub fn place(&self, world_from_body: &[Isometry], out: &mut Vec<Point>) {
+        out.clear();
+        out.extend((0..self.len()).map(|a| {
+            let c = self.vertex(a);
+            world_from_body[c.particle as usize] * c.body
+        }));
+    }
+
+    /// The particles the membrane touches (those that receive a boundary load), ascending and
+    /// without repeats: the ones the boundary damping of Eq. (4) acts on.
+    pub fn touching_particles(&self) -> Vec<u32> {
+        let mut ids: Vec<u32> = self
+            .segments
+            .iter()
+            .flat_map(|s| match s.kind {
+                SegmentKind::A { particle } => [particle, particle],
+                SegmentKind::B {
+                    start_particle,
+                    end_particle,
+                } => [start_particle, end_particle],
+            })
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        ids
+    }
+
+    /// Area enclosed by the membrane in the state it was built in.
+    pub fn area(&self) -> Real {
+        enclosed_area(&self.points())
+    }
+
+    /// (W, H): the membrane's extents along x and y in the state it was built in.
+    pub fn extents(&self) -> (Real, Real) {
+        extents(&self.points())
+    }
+}
