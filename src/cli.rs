@@ -20,6 +20,17 @@ pub struct Cli {
 pub enum Command {
     /// Generate a Voronoi-lattice sample (Sec. II), print its summary and optionally draw it.
     Sample(SampleArgs),
+    /// Run a scene: drive the sample through its stress stages (Sec. III) and report each stage.
+    Run(RunArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The scene file (TOML); see scenes/README.md.
+    pub scene: PathBuf,
+    /// Directory for the results (overrides the scene's output.path).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

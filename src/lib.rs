@@ -9,8 +9,10 @@ pub mod contact;
 pub mod dynamics;
 pub mod geometry;
 pub mod math;
-
+pub mod membrane;
+pub mod protocol;
 pub mod sample;
+pub mod scene;
 
 /// The types most users of the library need.
 pub mod prelude {

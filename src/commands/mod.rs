@@ -4,10 +4,12 @@ use std::process::ExitCode;
 
 use crate::cli::{Cli, Command};
 
+mod run;
 mod sample;
 
 pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Sample(args) => sample::run(&args, cli.quiet),
+        Command::Run(args) => run::run(&args, cli.quiet),
     }
 }

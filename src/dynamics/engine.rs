@@ -179,6 +179,30 @@ pub enum DynamicsError {
     },
 }
 
+/// Wall time spent in each part of the step since the engine was made (for benchmarks and the
+/// run summary; reading the clock six times a step costs well under 1 % of a step).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepTimings {
+    pub world_vertices: std::time::Duration,
+    pub neighbour_search: std::time::Duration,
+    pub contacts: std::time::Duration,
+    pub accumulation: std::time::Duration,
+    pub external_loads: std::time::Duration,
+    pub integration: std::time::Duration,
+}
+
+impl StepTimings {
+    /// The sum of the parts.
+    pub fn total(&self) -> std::time::Duration {
+        self.world_vertices
+            + self.neighbour_search
+            + self.contacts
+            + self.accumulation
+            + self.external_loads
+            + self.integration
+    }
+}
+
 /// The packing and everything needed to advance it.
 pub struct Engine {
     pub config: EngineConfig,
@@ -199,6 +223,7 @@ pub struct Engine {
     step: u64,
     time: Real,
     initialized: bool,
+    timings: StepTimings,
 }
 
 impl Engine {
@@ -228,6 +253,7 @@ impl Engine {
             step: 0,
             time: 0.0,
             initialized: false,
+            timings: StepTimings::default(),
             config,
             particles,
         }
@@ -283,6 +309,11 @@ impl Engine {
         &self.loads
     }
 
+    /// Where the wall time of the steps so far went.
+    pub fn timings(&self) -> &StepTimings {
+        &self.timings
+    }
+
     /// Advances the packing by one time step under `loading`.
     pub fn step(&mut self, loading: &mut dyn Loading) -> Result<(), DynamicsError> {
         if !self.initialized {
@@ -293,14 +324,18 @@ impl Engine {
             self.initialized = true;
         }
         let dt = self.dt();
+        let t = std::time::Instant::now();
         self.integrator.predict(&mut self.particles, dt);
+        self.timings.integration += t.elapsed();
         self.time += dt;
         self.step += 1;
         self.evaluate(loading, dt)?;
+        let t = std::time::Instant::now();
         self.integrator
             .correct(&mut self.particles, &self.acc, &self.alpha, dt);
         self.update_ledger_state();
         self.check_state()?;
+        self.timings.integration += t.elapsed();
         Ok(())
     }
 
@@ -326,7 +361,10 @@ impl Engine {
     /// Forces at the current (predicted) state; `dt` is the time since the previous evaluation
     /// (0 for the initial one), used for the tangential springs and the ledger's integrals.
     fn evaluate(&mut self, loading: &mut dyn Loading, dt: Real) -> Result<(), DynamicsError> {
+        let t = std::time::Instant::now();
         self.update_world_vertices();
+        self.timings.world_vertices += t.elapsed();
+        let t = std::time::Instant::now();
         self.neighbours.update(
             &self.vertices,
             &self.offsets,
@@ -334,7 +372,9 @@ impl Engine {
             &self.particles.angle,
             &self.radii,
         );
+        self.timings.neighbour_search += t.elapsed();
 
+        let t = std::time::Instant::now();
         let p = &self.particles;
         let params = self.config.contact;
         let old = &self.contacts;
@@ -372,7 +412,9 @@ impl Engine {
             })
             .collect();
         self.contacts = new_contacts;
+        self.timings.contacts += t.elapsed();
 
+        let t = std::time::Instant::now();
         self.force.fill(Vector::zeros());
         self.torque.fill(0.0);
         let mut elastic_n = 0.0;
@@ -391,7 +433,9 @@ impl Engine {
             sliding += c.force.sliding_loss;
         }
         self.check_overlaps()?;
+        self.timings.accumulation += t.elapsed();
 
+        let t = std::time::Instant::now();
         self.loads.clear();
         self.damped.clear();
         {
@@ -428,6 +472,7 @@ impl Engine {
             self.force[k] += f;
             viscous -= f.dot(&p.velocity[k]);
         }
+        self.timings.external_loads += t.elapsed();
 
         let lambda2 = params.lambda * params.lambda;
         for k in 0..p.len() {

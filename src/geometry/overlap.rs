@@ -34,6 +34,11 @@
 //!   floor. C1 = C2 = the contact point.
 //! - **More than two crossings** (deep overlaps): t̂, n̂ and |S| come from N_A as above; C1 and C2
 //!   are reported as the crossing points that lie farthest apart along t̂.
+//! - **Edges shared up to round-off** (the Voronoi tiling, whose neighbours compute a common
+//!   edge separately): vertices within 1e-13 (relative to the coordinates) of an edge line count
+//!   as on it, so both sides classify the shared edge alike and the tiling has no contacts. If
+//!   the pieces still fail to close into a loop, the area and centroid are taken from the
+//!   clipped polygon A ∩ B instead, which is closed by construction.
 //! - The contact point is clamped to the bounding box of P, which bounds the round-off of a
 //!   centroid divided by a tiny area.
 
@@ -70,6 +75,12 @@ pub struct Overlap {
 
 /// Floor of the chord relative to √a, used only when one polygon (nearly) contains the other.
 const CHORD_FLOOR: Real = 1e-6;
+/// Distance from an edge line, relative to the coordinates' magnitude, below which a vertex
+/// counts as on the line (a few hundred ulps of the coordinates).
+const SNAP_DISTANCE: Real = 1e-13;
+/// Relative mismatch of the pieces' chain (Σ (q − p) against Σ |q − p|) above which they are
+/// taken not to close.
+const CLOSURE: Real = 1e-9;
 /// Overlaps with a ≤ this · |S|² are touching contacts and count as none.
 const TOUCH_AREA: Real = 1e-12;
 
@@ -100,10 +111,14 @@ fn clip_edges(sub: &[Point], clip: &[Point], sub_is_first: bool, iv: &mut EdgeIn
     for j in 0..m {
         let b0 = clip[j];
         let e = clip[if j + 1 == m { 0 } else { j + 1 }] - b0;
+        // A vertex within round-off of the line is on it: edges that two polygons share up to
+        // the last bit (the Voronoi tiling) must be classified the same way from both sides.
+        let snap = SNAP_DISTANCE * (1.0 + b0.x.abs().max(b0.y.abs())) * e.norm();
         let mut any_inside = false;
         let mut all_inside = true;
         for i in 0..n {
-            let v = cross(&e, &(sub[i] - b0));
+            let c = cross(&e, &(sub[i] - b0));
+            let v = if c.abs() <= snap { 0.0 } else { c };
             f[i] = v;
             any_inside |= v >= 0.0;
             all_inside &= v > 0.0;
@@ -151,6 +166,9 @@ struct BoundarySums {
     moment: Vector,
     mins: Point,
     maxs: Point,
+    /// Σ (q − p) and Σ |q − p| over the pieces: a closed boundary sums to zero.
+    chain: Vector,
+    length: Real,
 }
 
 impl BoundarySums {
@@ -161,6 +179,8 @@ impl BoundarySums {
         let w = cross(&u, &v);
         self.twice_area += w;
         self.moment += (u + v) * w;
+        self.chain += v - u;
+        self.length += (v - u).norm();
         for r in [p, q] {
             self.mins.x = self.mins.x.min(r.x);
             self.mins.y = self.mins.y.min(r.y);
@@ -197,6 +217,8 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
         moment: Vector::zeros(),
         mins: Point::new(Real::INFINITY, Real::INFINITY),
         maxs: Point::new(Real::NEG_INFINITY, Real::NEG_INFINITY),
+        chain: Vector::zeros(),
+        length: 0.0,
     };
     let mut normal_a = Vector::zeros();
     // Entry and exit points of the arcs of ∂A inside B.
@@ -234,6 +256,11 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
         sums.add_piece(p0 + e * in_a.t_in[i], p0 + e * in_a.t_out[i]);
     }
 
+    if sums.chain.norm() > CLOSURE * sums.length {
+        // The pieces do not close: two nearly coincident edges were classified inconsistently
+        // beyond what the snap absorbs. The clipped polygon is closed by construction.
+        closed_polygon_sums(a, b, &mut sums);
+    }
     let area = 0.5 * sums.twice_area;
     let chord_a = normal_a.norm();
     if !(area > TOUCH_AREA * chord_a * chord_a) {
@@ -283,6 +310,21 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
         branch_a: point - center_a,
         branch_b: point - center_b,
     })
+}
+
+/// Replaces the boundary sums by those of the Sutherland–Hodgman polygon A ∩ B.
+#[cold]
+fn closed_polygon_sums(a: &[Point], b: &[Point], sums: &mut BoundarySums) {
+    sums.twice_area = 0.0;
+    sums.moment = Vector::zeros();
+    sums.mins = Point::new(Real::INFINITY, Real::INFINITY);
+    sums.maxs = Point::new(Real::NEG_INFINITY, Real::NEG_INFINITY);
+    sums.chain = Vector::zeros();
+    sums.length = 0.0;
+    let poly = intersection_polygon(a, b);
+    for k in 0..poly.len() {
+        sums.add_piece(poly[k], poly[(k + 1) % poly.len()]);
+    }
 }
 
 /// The crossing points of ∂A with ∂B that lie farthest apart along `tangent` (the rare case of
@@ -445,6 +487,28 @@ mod tests {
             assert!(o.delta.is_finite() && o.delta > 1e3);
             assert!(o.normal.norm().is_finite() && (o.normal.norm() - 1.0).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn edges_shared_up_to_one_ulp_are_touching() {
+        // Two cells of a tiling that computed their common edge separately: its upper end
+        // differs by one ulp between the two.
+        let y = 0.9221784961621328_f64;
+        let a = vec![
+            Point::new(5.042491818044777, 0.0),
+            Point::new(5.577534180874665, 0.0),
+            Point::new(6.04639110786805, y),
+            Point::new(5.612322563525527, 1.1927997474906884),
+            Point::new(5.324037203554408, 1.323754727303538),
+        ];
+        let b = vec![
+            Point::new(5.577534180874665, 0.0),
+            Point::new(6.77973719182883, 0.0),
+            Point::new(6.7686861390070145, 0.9173553796885091),
+            Point::new(6.04639110786805, y - f64::EPSILON / 2.0),
+        ];
+        assert!(ov(&a, &b).is_none(), "{:?}", ov(&a, &b));
+        assert!(ov(&b, &a).is_none());
     }
 
     #[test]

@@ -9,7 +9,9 @@
 //! (Cyrus–Beck clipping against Q grown by the tolerance); the walk switches to the neighbour
 //! whose interval starts first ahead of the current position, at that point, which is the
 //! crossing point q ∈ P ∩ Q of the paper. It continues on Q from the edge of Q that contains q,
-//! and ends when it comes back to p.
+//! and ends when it reaches p again along the edge it left p on (coming near p on another
+//! polygon, or back onto that edge past p after going round a polygon that touches it, is not
+//! the end).
 //!
 //! # Robustness
 //! - **Tolerance.** Positions are compared with `tol = RELATIVE_TOLERANCE × the mean polygon
@@ -25,6 +27,11 @@
 //!   within `tol` of P for a short stretch (shallow crossings). A polygon the walk has left at
 //!   the current point is therefore not a candidate again until the walk has moved on: a line
 //!   meets a convex polygon in one interval, and that interval is the one just left.
+//! - **Entries that are not.** Within the tolerance, an edge can seem to run inside a neighbour
+//!   it is actually leaving (two copies of a shared vertex a tolerance apart). A switch is taken
+//!   only where the neighbour's boundary turns clockwise from the current edge (outward, as at
+//!   every true entry, where the edge heads into the neighbour), or runs parallel to it; the
+//!   next candidate is tried otherwise.
 //! - **Several neighbours meeting at a point.** The switches at one point are taken one after
 //!   the other; each polygon can be left at most once there, so the walk cannot cycle.
 //! - **Bounded.** The walk takes at most `2 (V + Σ_pairs (n_i + n_j)) + 16` steps for V vertices
@@ -51,6 +58,11 @@ pub const RELATIVE_TOLERANCE: Real = 1e-10;
 /// Radius, in units of the tolerance, within which two contour points are one point and a
 /// point snaps to a polygon vertex.
 const MERGE_RADIUS: Real = 4.0;
+
+/// Largest counter-clockwise turn (sine of the angle) from the current edge to the neighbour's
+/// boundary at which a switch is still taken: parallel edges up to round-off and tolerance-scale
+/// misalignment, but no neighbour whose boundary heads into the packing.
+const TURN_TOLERANCE: Real = 1e-9;
 
 /// What a contour point is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -470,6 +482,7 @@ fn walk(
     let (mut poly, mut edge, mut s) = (p0, e0, 0.0);
     // Polygons left at the current point: not candidates again until the walk moves on.
     let mut left_here: Vec<u32> = Vec::new();
+    let mut candidates: Vec<(Real, u32)> = Vec::new();
 
     for _ in 0..limit {
         let verts = polys.get(poly);
@@ -477,10 +490,10 @@ fn walk(
         let a = verts[edge];
         let d = verts[(edge + 1) % n] - a;
         let len = d.norm();
+        let eps = if len > 0.0 { tol / len } else { Real::INFINITY };
 
-        let mut switch: Option<(Real, u32)> = None;
+        candidates.clear();
         if len > 0.0 {
-            let eps = tol / len;
             for &q in neighbours.of(poly) {
                 if left_here.contains(&q) {
                     continue;
@@ -491,10 +504,35 @@ fn walk(
                 if hi <= s + eps {
                     continue;
                 }
-                let at = Real::max(lo, s);
-                if switch.is_none_or(|(best, _)| at < best) {
-                    switch = Some((at, q));
-                }
+                candidates.push((Real::max(lo, s), q));
+            }
+            candidates.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+        }
+        // The first entry ahead where the neighbour's boundary really turns outward (clockwise)
+        // from this edge; an entry whose boundary turns inward is a tolerance artefact of a
+        // polygon this edge is leaving, not entering.
+        let heading = d / len;
+        let switch = candidates.iter().find_map(|&(at, q)| {
+            let qv = polys.get(q);
+            let (f, t) = locate(qv, a + d * at, snap);
+            let out = qv[(f + 1) % qv.len()] - qv[f];
+            let turn = cross(&heading, &out) / out.norm();
+            (turn <= TURN_TOLERANCE).then_some((at, q, f, t))
+        });
+
+        // Back on the edge the contour left b_1 along: closed when b_1 is reached on it.
+        let first = points[0];
+        if points.len() > 1 && poly == first.particle && edge == first.edge as usize {
+            let t0 = if len > 0.0 {
+                (first.pos - a).dot(&d) / (len * len)
+            } else {
+                0.0
+            };
+            let reach = MERGE_RADIUS * eps;
+            // Coming back onto it past b_1 (after walking round a polygon that touches this
+            // edge) is not a return to b_1.
+            if s <= t0 + reach && switch.is_none_or(|(at, ..)| at >= t0 - reach) {
+                return Ok(close(points, snap));
             }
         }
 
@@ -510,9 +548,8 @@ fn walk(
                     kind: PointKind::Vertex,
                 }
             }
-            Some((at, q)) => {
+            Some((_, q, f, t)) => {
                 let qv = polys.get(q);
-                let (f, t) = locate(qv, a + d * at, snap);
                 let pos = if t == 0.0 {
                     qv[f]
                 } else {
@@ -530,28 +567,14 @@ fn walk(
             }
         };
 
-        if points.len() > 1 && (next.pos - start).norm() <= snap {
-            let arrived_on = match next.kind {
-                PointKind::Vertex => next.particle,
-                PointKind::Crossing { other } => other,
-            };
-            if arrived_on != p0 {
-                points[0].kind = PointKind::Crossing { other: arrived_on };
-            }
-            return Ok(points);
-        }
-
-        let last = points.last_mut().expect("the contour starts with one point");
+        let last = points
+            .last_mut()
+            .expect("the contour starts with one point");
         if (next.pos - last.pos).norm() <= snap {
-            let kind = match (last.kind, next.kind) {
-                (PointKind::Crossing { other }, _) | (_, PointKind::Crossing { other })
-                    if other != next.particle =>
-                {
-                    PointKind::Crossing { other }
-                }
-                _ => PointKind::Vertex,
+            *last = ContourPoint {
+                kind: merged_kind(last.kind, next),
+                ..next
             };
-            *last = ContourPoint { kind, ..next };
             if let PointKind::Crossing { other } = next.kind {
                 left_here.push(other);
             }
@@ -569,6 +592,34 @@ fn walk(
         y: polys.get(poly)[edge].y,
         steps: limit,
     })
+}
+
+/// The kind of a point that replaces `last` at (almost) the same position: the polygon the
+/// contour arrived on is the first one left there.
+fn merged_kind(last: PointKind, next: ContourPoint) -> PointKind {
+    match (last, next.kind) {
+        (PointKind::Crossing { other }, _) | (_, PointKind::Crossing { other })
+            if other != next.particle =>
+        {
+            PointKind::Crossing { other }
+        }
+        _ => PointKind::Vertex,
+    }
+}
+
+/// Closes the contour at its first point: drops trailing points that coincide with it and records
+/// the polygon the contour arrives on there.
+fn close(mut points: Vec<ContourPoint>, snap: Real) -> Vec<ContourPoint> {
+    while points.len() > 1 && (points[points.len() - 1].pos - points[0].pos).norm() <= snap {
+        points.pop();
+    }
+    let arrived_on = points[points.len() - 1].particle;
+    points[0].kind = if arrived_on != points[0].particle {
+        PointKind::Crossing { other: arrived_on }
+    } else {
+        PointKind::Vertex
+    };
+    points
 }
 
 #[cfg(test)]
@@ -635,7 +686,14 @@ mod tests {
         ];
         let c = walk_of(&[tri]).unwrap();
         let pos = c.positions();
-        assert_eq!(pos, vec![Point::new(1.0, 0.0), Point::new(2.0, 2.0), Point::new(0.0, 1.0)]);
+        assert_eq!(
+            pos,
+            vec![
+                Point::new(1.0, 0.0),
+                Point::new(2.0, 2.0),
+                Point::new(0.0, 1.0)
+            ]
+        );
         assert!(c.points().iter().all(|p| p.kind == PointKind::Vertex));
     }
 
@@ -643,7 +701,14 @@ mod tests {
     fn two_squares_sharing_an_edge_give_the_rectangle() {
         let c = walk_of(&[square(0.0, 0.0, 1.0), square(1.0, 0.0, 1.0)]).unwrap();
         let pos = c.positions();
-        let expected = [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (2.0, 1.0), (1.0, 1.0), (0.0, 1.0)];
+        let expected = [
+            (0.0, 0.0),
+            (1.0, 0.0),
+            (2.0, 0.0),
+            (2.0, 1.0),
+            (1.0, 1.0),
+            (0.0, 1.0),
+        ];
         assert_eq!(pos.len(), 6, "{pos:?}");
         for (p, e) in pos.iter().zip(expected) {
             assert!((p - Point::new(e.0, e.1)).norm() < 1e-12, "{pos:?}");
@@ -684,7 +749,11 @@ mod tests {
         ];
         let c = walk_of(&[square(0.0, 0.0, 1.0), diamond]).unwrap();
         let pos = c.positions();
-        assert!(pos.iter().any(|p| (p - Point::new(2.0, 0.5)).norm() < 1e-12), "{pos:?}");
+        assert!(
+            pos.iter()
+                .any(|p| (p - Point::new(2.0, 0.5)).norm() < 1e-12),
+            "{pos:?}"
+        );
         assert_eq!(c.detached(), &[] as &[u32]);
     }
 
@@ -715,15 +784,99 @@ mod tests {
     }
 
     #[test]
+    fn a_polygon_touching_the_first_edge_does_not_end_the_walk() {
+        // The first edge runs from the lowest vertex (0, 0) to (1, 1); a triangle touches its
+        // middle from outside, so the walk leaves that edge and comes back onto it past p.
+        let diamond = vec![
+            Point::new(0.0, 0.0),
+            Point::new(1.0, 1.0),
+            Point::new(0.0, 2.0),
+            Point::new(-1.0, 1.0),
+        ];
+        let tri = vec![
+            Point::new(0.5, 0.5),
+            Point::new(0.7, 0.2),
+            Point::new(0.9, 0.6),
+        ];
+        let c = walk_of(&[diamond, tri]).unwrap();
+        let pos = c.positions();
+        let expected = [
+            (0.0, 0.0),
+            (0.5, 0.5),
+            (0.7, 0.2),
+            (0.9, 0.6),
+            (0.5, 0.5),
+            (1.0, 1.0),
+            (0.0, 2.0),
+            (-1.0, 1.0),
+        ];
+        assert_eq!(pos.len(), expected.len(), "{pos:?}");
+        for (p, e) in pos.iter().zip(expected) {
+            assert!((p - Point::new(e.0, e.1)).norm() < 1e-9, "{pos:?}");
+        }
+    }
+
+    #[test]
+    fn a_point_near_the_start_on_another_polygon_does_not_end_the_walk() {
+        // A gap a little wider than the tolerance between two lower polygons that meet at the
+        // lowest point: the walk goes up the gap and down its other side, passing within a few
+        // tolerances of the start on the right-hand polygon, and must go on round the sample.
+        let (dx, dy) = (2.5e-10, 3e-10);
+        let left = vec![
+            Point::new(0.0, 0.5),
+            Point::new(1.0, 0.0),
+            Point::new(1.0, 1.0),
+            Point::new(0.0, 1.0),
+        ];
+        let right = vec![
+            Point::new(1.0 + dx, dy),
+            Point::new(2.0, 0.5),
+            Point::new(2.0, 1.0),
+            Point::new(1.0 + dx, 1.0),
+        ];
+        let top = vec![
+            Point::new(0.0, 1.0),
+            Point::new(2.0, 1.0),
+            Point::new(2.0, 2.0),
+            Point::new(0.0, 2.0),
+        ];
+        let c = walk_of(&[left, right, top]).unwrap();
+        assert!(c.tolerance() < dx && c.tolerance() < dy);
+        let pos = c.positions();
+        assert!(
+            pos.iter()
+                .any(|p| (p - Point::new(2.0, 0.5)).norm() < 1e-12),
+            "{pos:?}"
+        );
+        assert!(
+            pos.iter()
+                .any(|p| (p - Point::new(0.0, 2.0)).norm() < 1e-12),
+            "{pos:?}"
+        );
+        let area = crate::membrane::enclosed_area(&pos);
+        assert!((area - 3.5).abs() < 1e-8, "{area}");
+    }
+
+    #[test]
     fn bad_input_names_the_particle() {
         let mut sq = square(0.0, 0.0, 1.0);
         sq[2].x = Real::NAN;
         let err = walk_of(&[square(2.0, 0.0, 1.0), sq]).unwrap_err();
-        assert!(matches!(err, MembraneError::NonFiniteVertex { particle: 1, vertex: 2, .. }));
+        assert!(matches!(
+            err,
+            MembraneError::NonFiniteVertex {
+                particle: 1,
+                vertex: 2,
+                ..
+            }
+        ));
         assert!(err.to_string().contains("particle 1"), "{err}");
         let (v, o, poses) = flat(&[square(0.0, 0.0, 1.0)]);
         let err = Contour::walk(&v, &o, &poses, &[(0, 1)]).unwrap_err();
-        assert!(matches!(err, MembraneError::BadPair { i: 0, j: 1, .. }), "{err}");
+        assert!(
+            matches!(err, MembraneError::BadPair { i: 0, j: 1, .. }),
+            "{err}"
+        );
         let err = Contour::walk(&v, &[0, 3], &poses, &[]).unwrap_err();
         assert!(matches!(err, MembraneError::BadOffsets { .. }), "{err}");
         assert_eq!(

@@ -31,7 +31,10 @@ pub enum SegmentKind {
     /// Both ends on `particle`: the force at the midpoint.
     A { particle: u32 },
     /// Ends on two particles: half the force at each end.
-    B { start_particle: u32, end_particle: u32 },
+    B {
+        start_particle: u32,
+        end_particle: u32,
+    },
 }
 
 /// One membrane segment: from contour point `start` to contour point `end` (indices into the

@@ -66,7 +66,9 @@ pub enum MembraneError {
         x: Real,
         y: Real,
     },
-    #[error("neighbour pair ({i}, {j}) is invalid: both must be distinct particle ids below {particles}")]
+    #[error(
+        "neighbour pair ({i}, {j}) is invalid: both must be distinct particle ids below {particles}"
+    )]
     BadPair { i: u32, j: u32, particles: usize },
     #[error(
         "the boundary walk did not close after {steps} steps; it was on particle {particle} at \
@@ -212,6 +214,20 @@ impl Membrane {
             let c = self.vertex(a);
             world_from_body[c.particle as usize] * c.body
         }));
+    }
+
+    /// The average displacement gradient (DESIGN.md §3) of the membrane's material points between
+    /// the particle poses `reference` and `current`: (1/A)∮ u ⊗ n ds over the membrane placed in
+    /// the reference state. See [`average_displacement_gradient`].
+    pub fn displacement_gradient(
+        &self,
+        reference: &[Isometry],
+        current: &[Isometry],
+    ) -> nalgebra::Matrix2<Real> {
+        let (mut from, mut to) = (Vec::new(), Vec::new());
+        self.place(reference, &mut from);
+        self.place(current, &mut to);
+        average_displacement_gradient(&from, &to)
     }
 
     /// The particles the membrane touches (those that receive a boundary load), ascending and

@@ -19,8 +19,9 @@
 //! the turning angle π − θ_b maximised, would also give the hull at θ_th = π, but it would insert
 //! the *deepest* fjord point first, the opposite of the paper's intent; it is not used.
 //!
-//! Lowering θ_th only adds points, exactly: the point chosen in a chord (the argmax, ties to the
-//! first along the contour) does not depend on θ_th — only whether it is inserted does — so the
+//! Lowering θ_th only adds points, exactly: the point chosen in a chord (the argmax; ties to the
+//! one nearest the middle of the chord's run of contour points, then the first) does not depend
+//! on θ_th — only whether it is inserted does — so the
 //! recursion for a lower threshold extends the one for a higher threshold.
 //!
 //! # Tolerances
@@ -106,10 +107,15 @@ pub fn membrane_vertices(contour: &[Point], theta_th: Real, tol: Real) -> Option
         stack.push((i as usize, j));
         while let Some((i, j)) = stack.pop() {
             let (b_i, b_j) = (contour[i], contour[j % n]);
+            // Ties (the collinear points of a straight face, all at π) go to the point nearest the
+            // middle of the run, which keeps the recursion balanced: O(n log n) on a long face.
+            let off_middle = |k: usize| (2 * k).abs_diff(i + j);
             let mut best: Option<(Real, usize)> = None;
             for (k, b_k) in contour.iter().enumerate().take(j).skip(i + 1) {
                 if let Some(theta) = bending_angle_tol(&b_i, b_k, &b_j, tol)
-                    && best.is_none_or(|(t, _)| theta > t)
+                    && best.is_none_or(|(t, b)| {
+                        theta > t || (theta == t && off_middle(k) < off_middle(b))
+                    })
                 {
                     best = Some((theta, k));
                 }
@@ -179,7 +185,10 @@ mod tests {
             .into_iter()
             .map(|(x, y)| Point::new(x, y))
             .collect();
-        assert_eq!(membrane_vertices(&c, PI, 1e-12).unwrap(), vec![0, 1, 2, 3, 4]);
+        assert_eq!(
+            membrane_vertices(&c, PI, 1e-12).unwrap(),
+            vec![0, 1, 2, 3, 4]
+        );
     }
 
     #[test]

@@ -46,14 +46,18 @@ pub fn coordination(contacts: &[Contact], particles: usize) -> Real {
 /// Void ratio e = (A − A_solid)/A_solid with A the area inside the membrane and the solid area
 /// the polygons' total minus what they share in overlaps (Sec. III A: e0 = 0 for the tiling).
 pub fn void_ratio(particles: &Particles, contacts: &[Contact], area: Real) -> Real {
-    let solid: Real = particles.mass.iter().sum::<Real>()
-        - contacts.iter().map(|c| c.overlap.area).sum::<Real>();
+    let solid: Real =
+        particles.mass.iter().sum::<Real>() - contacts.iter().map(|c| c.overlap.area).sum::<Real>();
     (area - solid) / solid
 }
 
 /// The relaxation measure of DESIGN.md §3: the largest net force on a free particle relative to
 /// the mean contact force magnitude (∞ without contacts).
-pub fn unbalanced_force_ratio(particles: &Particles, net_force: &[Vector], contacts: &[Contact]) -> Real {
+pub fn unbalanced_force_ratio(
+    particles: &Particles,
+    net_force: &[Vector],
+    contacts: &[Contact],
+) -> Real {
     if contacts.is_empty() {
         return Real::INFINITY;
     }

@@ -1,0 +1,91 @@
+//! Steps per second and particle-steps per second for dense packings (the Voronoi tiling
+//! compressed by 0.1 %, every neighbour in contact) of 10 × 10, 32 × 32 and 100 × 100 polygons,
+//! with 1 and 2 threads, for each integrator, and where the time of a step goes.
+//!
+//! Run with `cargo bench --bench step`. Prints a table (criterion is not used: one measurement
+//! per configuration is a few hundred steps of a state that must not drift far from dense).
+
+use std::time::Instant;
+
+use polypack::dynamics::{Engine, EngineConfig, IntegratorKind, Particles, Unloaded};
+use polypack::math::{Point, Real};
+use polypack::sample::{Sample, SampleSpec};
+
+fn dense(n: u32) -> Particles {
+    let sample = Sample::generate(&SampleSpec {
+        nx: n,
+        ny: n,
+        seed: 1,
+    })
+    .expect("a sample");
+    let mut p = Particles::from_sample(&sample);
+    let c = Point::new(n as Real / 2.0, n as Real / 2.0);
+    for x in &mut p.position {
+        *x = c + (*x - c) * 0.999;
+    }
+    p
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; a filter argument selects sizes ("10", "32", "100").
+    let filter: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    println!(
+        "{:>5} {:>7} {:>7} {:>9} {:>12} {:>16} {:>9} | share of step: vertices, neighbours, contacts, accumulation, integration",
+        "n", "integr", "threads", "contacts", "steps/s", "particle-steps/s", "per core"
+    );
+    for side in [10u32, 32, 100] {
+        if !filter.is_empty() && !filter.iter().any(|f| f == &side.to_string()) {
+            continue;
+        }
+        for integrator in IntegratorKind::ALL {
+            for threads in [1usize, 2] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("a pool");
+                pool.install(|| {
+                    let config = EngineConfig {
+                        integrator,
+                        ..EngineConfig::default()
+                    };
+                    let mut e = Engine::new(dense(side), config);
+                    e.run(5, &mut Unloaded).expect("warm-up");
+                    let base = *e.timings();
+                    let steps = (200_000 / (side * side) as u64).clamp(20, 2000);
+                    let start = Instant::now();
+                    e.run(steps, &mut Unloaded).expect("a stable run");
+                    let wall = start.elapsed().as_secs_f64();
+                    let t = e.timings();
+                    let parts = [
+                        t.world_vertices - base.world_vertices,
+                        t.neighbour_search - base.neighbour_search,
+                        t.contacts - base.contacts,
+                        t.accumulation - base.accumulation,
+                        t.integration - base.integration,
+                    ];
+                    let total: f64 = parts.iter().map(|d| d.as_secs_f64()).sum();
+                    let shares: Vec<String> = parts
+                        .iter()
+                        .map(|d| format!("{:.0}%", 100.0 * d.as_secs_f64() / total))
+                        .collect();
+                    let sps = steps as f64 / wall;
+                    let n = (side * side) as f64;
+                    println!(
+                        "{:>5} {:>7} {:>7} {:>9} {:>12.0} {:>16.3e} {:>9.3e} | {}",
+                        side * side,
+                        integrator.name(),
+                        threads,
+                        e.contacts().len(),
+                        sps,
+                        sps * n,
+                        sps * n / threads as f64,
+                        shares.join(", ")
+                    );
+                });
+            }
+        }
+    }
+}

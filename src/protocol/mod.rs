@@ -1,0 +1,11 @@
+//! Stress paths: stages that ramp the applied stress over the loading time t0 and then relax
+//! (Sec. III B), the membrane as the engine's loading, and what is measured on the way.
+
+pub mod loading;
+pub mod measure;
+pub mod runner;
+
+pub use loading::MembraneLoading;
+pub use runner::{
+    Measurement, Observer, Progress, Run, RunError, RunSummary, StageOutcome, StageReport,
+};
