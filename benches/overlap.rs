@@ -1,14 +1,327 @@
-//! ns per overlap evaluation on pairs of neighbouring cells of a 10 × 10 sample pushed into each
-//! other by a small random displacement: polypack's kernel against parry's convex polygon
-//! intersection (+ shoelace for the area) on the same pairs.
+//! ns per overlap evaluation, polypack's kernel against parry's convex polygon intersection
+//! (+ shoelace for the area) on the same pairs of cells of a 10 × 10 sample, in two groups:
+//! - `overlap_per_pair`: neighbouring cells pushed into each other by a small random
+//!   displacement (every pair overlaps);
+//! - `near_miss_per_pair`: the time stepper's typical rejected candidate, cells whose boxes
+//!   loosened by 0.025 (half the default skin) intersect but which do not overlap: the
+//!   unpushed tiling with one cell of each pair pulled 1 % of the centroid distance away.
+//!
+//! `reference_kernel` is the kernel as it was before the edge-culling rewrite, kept verbatim
+//! (module `reference`) to time against and to check that the two agree bit for bit on every
+//! pair of both groups before anything is timed.
 
-use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group, criterion_main};
 use polypack::geometry::parry_bridge::to_parry;
-use polypack::geometry::{Aabb, overlap};
-use polypack::math::{Isometry, Point, Vector};
+use polypack::geometry::{Aabb, Overlap, overlap};
+use polypack::math::{Isometry, Point};
 use polypack::sample::{Sample, SampleSpec};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::hint::black_box;
+
+/// The overlap kernel before the edge-culling rewrite: every edge clipped against every
+/// half-plane of the other polygon, line by line.
+mod reference {
+    use polypack::geometry::{MAX_VERTICES, Overlap, intersection_polygon};
+    use polypack::math::{Point, Real, Vector, cross, rot_ccw, rot_cw};
+
+    /// Floor of the chord relative to √a, used only when one polygon (nearly) contains the other.
+    const CHORD_FLOOR: Real = 1e-6;
+    /// Distance from an edge line, relative to the coordinates' magnitude, below which a vertex
+    /// counts as on the line (a few hundred ulps of the coordinates).
+    const SNAP_DISTANCE: Real = 1e-13;
+    /// Relative mismatch of the pieces' chain (Σ (q − p) against Σ |q − p|) above which they are
+    /// taken not to close.
+    const CLOSURE: Real = 1e-9;
+    /// Overlaps with a ≤ this · |S|² are touching contacts and count as none.
+    const TOUCH_AREA: Real = 1e-12;
+
+    /// Parameter intervals [t_in, t_out] of the edges of one polygon that lie inside the other.
+    struct EdgeIntervals {
+        t_in: [Real; MAX_VERTICES],
+        t_out: [Real; MAX_VERTICES],
+    }
+
+    impl EdgeIntervals {
+        #[inline(always)]
+        fn nonempty(&self, i: usize) -> bool {
+            self.t_out[i] > self.t_in[i]
+        }
+    }
+
+    /// Clips every edge of `sub` against the half-planes of `clip` (both counter-clockwise) into
+    /// `iv`. Returns `false` when an edge line of `clip` separates the polygons.
+    /// `sub_is_first` decides collinear same-direction edges: kept for the first polygon, dropped
+    /// for the second, so that a shared segment of ∂P is counted once.
+    #[inline(always)]
+    fn clip_edges(
+        sub: &[Point],
+        clip: &[Point],
+        sub_is_first: bool,
+        iv: &mut EdgeIntervals,
+    ) -> bool {
+        let n = sub.len();
+        let m = clip.len();
+        iv.t_in[..n].fill(0.0);
+        iv.t_out[..n].fill(1.0);
+        let mut f = [0.0; MAX_VERTICES + 1];
+        for j in 0..m {
+            let b0 = clip[j];
+            let e = clip[if j + 1 == m { 0 } else { j + 1 }] - b0;
+            // A vertex within round-off of the line is on it: edges that two polygons share up to
+            // the last bit (the Voronoi tiling) must be classified the same way from both sides.
+            let snap = SNAP_DISTANCE * (1.0 + b0.x.abs().max(b0.y.abs())) * e.norm();
+            let mut any_inside = false;
+            let mut all_inside = true;
+            for i in 0..n {
+                let c = cross(&e, &(sub[i] - b0));
+                let v = if c.abs() <= snap { 0.0 } else { c };
+                f[i] = v;
+                any_inside |= v >= 0.0;
+                all_inside &= v > 0.0;
+            }
+            if !any_inside {
+                return false;
+            }
+            if all_inside {
+                continue;
+            }
+            f[n] = f[0];
+            for i in 0..n {
+                let (f0, f1) = (f[i], f[i + 1]);
+                if f0 >= 0.0 && f1 >= 0.0 {
+                    if f0 == 0.0 && f1 == 0.0 && !sub_is_first {
+                        let es = sub[if i + 1 == n { 0 } else { i + 1 }] - sub[i];
+                        if es.dot(&e) > 0.0 {
+                            iv.t_in[i] = 1.0;
+                            iv.t_out[i] = 0.0;
+                        }
+                    }
+                    continue;
+                }
+                // Both outside: empty (t_in = 2 > t_out). One end strictly inside, the other
+                // strictly outside: f0 − f1 ≠ 0 and t* = f0/(f0 − f1) ∈ [0, 1].
+                let t = if (f0 < 0.0) == (f1 < 0.0) {
+                    2.0
+                } else {
+                    f0 / (f0 - f1)
+                };
+                if f0 < 0.0 {
+                    iv.t_in[i] = iv.t_in[i].max(t);
+                } else {
+                    iv.t_out[i] = iv.t_out[i].min(t);
+                }
+            }
+        }
+        true
+    }
+
+    /// Running Green's-theorem sums over the pieces of ∂P, about a local origin.
+    struct BoundarySums {
+        origin: Point,
+        twice_area: Real,
+        moment: Vector,
+        mins: Point,
+        maxs: Point,
+        /// Σ (q − p) and Σ |q − p| over the pieces: a closed boundary sums to zero.
+        chain: Vector,
+        length: Real,
+    }
+
+    impl BoundarySums {
+        #[inline(always)]
+        fn add_piece(&mut self, p: Point, q: Point) {
+            let u = p - self.origin;
+            let v = q - self.origin;
+            let w = cross(&u, &v);
+            self.twice_area += w;
+            self.moment += (u + v) * w;
+            self.chain += v - u;
+            self.length += (v - u).norm();
+            for r in [p, q] {
+                self.mins.x = self.mins.x.min(r.x);
+                self.mins.y = self.mins.y.min(r.y);
+                self.maxs.x = self.maxs.x.max(r.x);
+                self.maxs.y = self.maxs.y.max(r.y);
+            }
+        }
+    }
+
+    /// The overlap of the convex polygons `a` and `b`, given by their world-frame vertices
+    /// (counter-clockwise) and the world positions of their centroids, or `None` when they do not
+    /// overlap (including touching only). Never returns non-finite values for finite input.
+    pub fn overlap_reference_kernel(
+        a: &[Point],
+        center_a: &Point,
+        b: &[Point],
+        center_b: &Point,
+    ) -> Option<Overlap> {
+        debug_assert!(a.len() >= 3 && a.len() <= MAX_VERTICES);
+        debug_assert!(b.len() >= 3 && b.len() <= MAX_VERTICES);
+        let mut in_b = EdgeIntervals {
+            t_in: [0.0; MAX_VERTICES],
+            t_out: [1.0; MAX_VERTICES],
+        };
+        let mut in_a = EdgeIntervals {
+            t_in: [0.0; MAX_VERTICES],
+            t_out: [1.0; MAX_VERTICES],
+        };
+        if !clip_edges(a, b, true, &mut in_b) || !clip_edges(b, a, false, &mut in_a) {
+            return None;
+        }
+
+        let n = a.len();
+        let m = b.len();
+        let origin = Point::from((center_a.coords + center_b.coords) * 0.5);
+        let mut sums = BoundarySums {
+            origin,
+            twice_area: 0.0,
+            moment: Vector::zeros(),
+            mins: Point::new(Real::INFINITY, Real::INFINITY),
+            maxs: Point::new(Real::NEG_INFINITY, Real::NEG_INFINITY),
+            chain: Vector::zeros(),
+            length: 0.0,
+        };
+        let mut normal_a = Vector::zeros();
+        // Entry and exit points of the arcs of ∂A inside B.
+        let mut n_cross = 0;
+        let mut first_entry = None;
+        let mut first_exit = None;
+        for i in 0..n {
+            if !in_b.nonempty(i) {
+                continue;
+            }
+            let p0 = a[i];
+            let e = a[if i + 1 == n { 0 } else { i + 1 }] - p0;
+            let (t0, t1) = (in_b.t_in[i], in_b.t_out[i]);
+            let p = p0 + e * t0;
+            let q = p0 + e * t1;
+            sums.add_piece(p, q);
+            normal_a += rot_cw(&e) * (t1 - t0);
+            let prev = if i == 0 { n - 1 } else { i - 1 };
+            let next = if i + 1 == n { 0 } else { i + 1 };
+            if t0 > 0.0 || !(in_b.nonempty(prev) && in_b.t_out[prev] == 1.0) {
+                n_cross += 1;
+                first_entry.get_or_insert(p);
+            }
+            if t1 < 1.0 || !(in_b.nonempty(next) && in_b.t_in[next] == 0.0) {
+                n_cross += 1;
+                first_exit.get_or_insert(q);
+            }
+        }
+        for i in 0..m {
+            if !in_a.nonempty(i) {
+                continue;
+            }
+            let p0 = b[i];
+            let e = b[if i + 1 == m { 0 } else { i + 1 }] - p0;
+            sums.add_piece(p0 + e * in_a.t_in[i], p0 + e * in_a.t_out[i]);
+        }
+
+        if sums.chain.norm() > CLOSURE * sums.length {
+            // The pieces do not close: two nearly coincident edges were classified inconsistently
+            // beyond what the snap absorbs. The clipped polygon is closed by construction.
+            closed_polygon_sums(a, b, &mut sums);
+        }
+        let area = 0.5 * sums.twice_area;
+        let chord_a = normal_a.norm();
+        if !(area > TOUCH_AREA * chord_a * chord_a) {
+            return None;
+        }
+        let mut point = origin + sums.moment / (3.0 * sums.twice_area);
+        point.x = point.x.clamp(sums.mins.x, sums.maxs.x);
+        point.y = point.y.clamp(sums.mins.y, sums.maxs.y);
+
+        let floor = CHORD_FLOOR * area.sqrt();
+        let chord = chord_a.max(floor);
+        let normal = if chord_a >= floor {
+            normal_a / chord_a
+        } else {
+            let d = center_b - center_a;
+            let d = if d.norm() > 0.0 {
+                d / d.norm()
+            } else {
+                Vector::x()
+            };
+            let blended = normal_a + d * (floor - chord_a);
+            let len = blended.norm();
+            if len > 0.0 && len.is_finite() {
+                blended / len
+            } else {
+                d
+            }
+        };
+        let tangent = rot_ccw(&normal);
+
+        let (c1, c2) = match (n_cross, first_entry, first_exit) {
+            (2, Some(entry), Some(exit)) => (entry, exit),
+            (0, _, _) => (point, point),
+            _ => extreme_crossings(a, &in_b, &tangent),
+        };
+
+        Some(Overlap {
+            area,
+            point,
+            c1,
+            c2,
+            crossings: n_cross,
+            chord,
+            tangent,
+            normal,
+            delta: area / chord,
+            branch_a: point - center_a,
+            branch_b: point - center_b,
+        })
+    }
+
+    /// Replaces the boundary sums by those of the Sutherland–Hodgman polygon A ∩ B.
+    #[cold]
+    fn closed_polygon_sums(a: &[Point], b: &[Point], sums: &mut BoundarySums) {
+        sums.twice_area = 0.0;
+        sums.moment = Vector::zeros();
+        sums.mins = Point::new(Real::INFINITY, Real::INFINITY);
+        sums.maxs = Point::new(Real::NEG_INFINITY, Real::NEG_INFINITY);
+        sums.chain = Vector::zeros();
+        sums.length = 0.0;
+        let poly = intersection_polygon(a, b);
+        for k in 0..poly.len() {
+            sums.add_piece(poly[k], poly[(k + 1) % poly.len()]);
+        }
+    }
+
+    /// The crossing points of ∂A with ∂B that lie farthest apart along `tangent` (the rare case of
+    /// more than two crossings; recomputed here so that the common case stores none).
+    fn extreme_crossings(a: &[Point], in_b: &EdgeIntervals, tangent: &Vector) -> (Point, Point) {
+        let n = a.len();
+        let mut lo: Option<Point> = None;
+        let mut hi: Option<Point> = None;
+        let mut consider = |p: Point| {
+            let s = tangent.dot(&p.coords);
+            if lo.is_none_or(|q| s < tangent.dot(&q.coords)) {
+                lo = Some(p);
+            }
+            if hi.is_none_or(|q| s > tangent.dot(&q.coords)) {
+                hi = Some(p);
+            }
+        };
+        for i in 0..n {
+            if !in_b.nonempty(i) {
+                continue;
+            }
+            let prev = if i == 0 { n - 1 } else { i - 1 };
+            let next = if i + 1 == n { 0 } else { i + 1 };
+            let e = a[next] - a[i];
+            if in_b.t_in[i] > 0.0 || !(in_b.nonempty(prev) && in_b.t_out[prev] == 1.0) {
+                consider(a[i] + e * in_b.t_in[i]);
+            }
+            if in_b.t_out[i] < 1.0 || !(in_b.nonempty(next) && in_b.t_in[next] == 0.0) {
+                consider(a[i] + e * in_b.t_out[i]);
+            }
+        }
+        let lo = lo.expect("more than two crossings were counted");
+        (lo, hi.unwrap_or(lo))
+    }
+}
 
 struct Pair {
     a: Vec<Point>,
@@ -17,18 +330,26 @@ struct Pair {
     cb: Point,
 }
 
-fn pairs() -> Vec<Pair> {
-    let sample = Sample::generate(&SampleSpec {
+fn sample() -> Sample {
+    Sample::generate(&SampleSpec {
         nx: 10,
         ny: 10,
         seed: 1,
     })
-    .unwrap();
+    .unwrap()
+}
+
+fn boxes(sample: &Sample) -> Vec<Aabb> {
+    (0..sample.len())
+        .map(|k| Aabb::from_points(&sample.world_vertices(k)))
+        .collect()
+}
+
+/// Neighbouring cells pushed into each other: every pair overlaps.
+fn pushed_pairs(sample: &Sample) -> Vec<Pair> {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let n = sample.len();
-    let boxes: Vec<Aabb> = (0..n)
-        .map(|k| Aabb::from_points(&sample.world_vertices(k)))
-        .collect();
+    let boxes = boxes(sample);
     let mut out = Vec::new();
     for i in 0..n {
         for j in i + 1..n {
@@ -57,8 +378,83 @@ fn pairs() -> Vec<Pair> {
     out
 }
 
-fn bench(c: &mut Criterion) {
-    let pairs = pairs();
+/// Half the default neighbour-list skin: the stepper's candidates have boxes loosened by this
+/// that intersect.
+const CANDIDATE_MARGIN: f64 = 0.025;
+
+/// Candidate pairs that do not overlap: cells of the unpushed tiling whose loosened boxes
+/// intersect, the second pulled 1 % of the centroid distance away from the first.
+fn near_miss_pairs(sample: &Sample) -> Vec<Pair> {
+    let n = sample.len();
+    let mut out = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            let d = sample.positions[j] - sample.positions[i];
+            let pose_i = Isometry::new(sample.positions[i].coords, 0.0);
+            let pose_j = Isometry::new(sample.positions[j].coords + d * 0.01, 0.0);
+            let a = sample.polygons[i].world_vertices(&pose_i);
+            let b = sample.polygons[j].world_vertices(&pose_j);
+            let (ca, cb) = (
+                Point::from(pose_i.translation.vector),
+                Point::from(pose_j.translation.vector),
+            );
+            let (box_a, box_b) = (Aabb::from_points(&a), Aabb::from_points(&b));
+            if box_a
+                .loosened(CANDIDATE_MARGIN)
+                .intersects(&box_b.loosened(CANDIDATE_MARGIN))
+                && overlap(&a, &ca, &b, &cb).is_none()
+            {
+                out.push(Pair { a, ca, b, cb });
+            }
+        }
+    }
+    out
+}
+
+fn bits(o: &Option<Overlap>) -> Option<Vec<u64>> {
+    o.map(|o| {
+        [
+            o.area,
+            o.point.x,
+            o.point.y,
+            o.c1.x,
+            o.c1.y,
+            o.c2.x,
+            o.c2.y,
+            o.crossings as f64,
+            o.chord,
+            o.tangent.x,
+            o.tangent.y,
+            o.normal.x,
+            o.normal.y,
+            o.delta,
+            o.branch_a.x,
+            o.branch_a.y,
+            o.branch_b.x,
+            o.branch_b.y,
+        ]
+        .iter()
+        .map(|x| x.to_bits())
+        .collect()
+    })
+}
+
+/// Both kernels must give the same result to the last bit on every pair (both orders).
+fn check_against_reference(pairs: &[Pair]) {
+    for p in pairs {
+        for (a, ca, b, cb) in [(&p.a, &p.ca, &p.b, &p.cb), (&p.b, &p.cb, &p.a, &p.ca)] {
+            let ours = overlap(a, ca, b, cb);
+            let theirs = reference::overlap_reference_kernel(a, ca, b, cb);
+            assert_eq!(
+                bits(&ours),
+                bits(&theirs),
+                "kernel {ours:?} vs reference {theirs:?} for {a:?} / {b:?}"
+            );
+        }
+    }
+}
+
+fn bench_group(c: &mut Criterion, name: &str, pairs: &[Pair]) {
     let parry_pairs: Vec<(Vec<_>, Vec<_>)> = pairs
         .iter()
         .map(|p| {
@@ -68,15 +464,29 @@ fn bench(c: &mut Criterion) {
             )
         })
         .collect();
-    eprintln!("{} overlapping neighbour pairs", pairs.len());
-    let per_pair = pairs.len() as u64;
-    let mut group = c.benchmark_group("overlap_per_pair");
-    group.throughput(criterion::Throughput::Elements(per_pair));
+    let mut group = c.benchmark_group(name);
+    group.throughput(criterion::Throughput::Elements(pairs.len() as u64));
     group.bench_function("polypack_kernel", |bencher| {
         bencher.iter(|| {
             let mut acc = 0.0;
-            for p in &pairs {
+            for p in pairs {
                 if let Some(o) = overlap(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb) {
+                    acc += o.delta;
+                }
+            }
+            acc
+        })
+    });
+    group.bench_function("reference_kernel", |bencher| {
+        bencher.iter(|| {
+            let mut acc = 0.0;
+            for p in pairs {
+                if let Some(o) = reference::overlap_reference_kernel(
+                    black_box(&p.a),
+                    &p.ca,
+                    black_box(&p.b),
+                    &p.cb,
+                ) {
                     acc += o.delta;
                 }
             }
@@ -106,7 +516,22 @@ fn bench(c: &mut Criterion) {
         })
     });
     group.finish();
-    let _ = Vector::zeros();
+}
+
+fn bench(c: &mut Criterion) {
+    let sample = sample();
+    let pushed = pushed_pairs(&sample);
+    let near_miss = near_miss_pairs(&sample);
+    check_against_reference(&pushed);
+    check_against_reference(&near_miss);
+    eprintln!(
+        "{} overlapping neighbour pairs, {} near-miss candidate pairs; the kernel agrees with \
+         the reference bit for bit on all of them",
+        pushed.len(),
+        near_miss.len()
+    );
+    bench_group(c, "overlap_per_pair", &pushed);
+    bench_group(c, "near_miss_per_pair", &near_miss);
 }
 
 criterion_group!(benches, bench);

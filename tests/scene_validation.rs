@@ -46,17 +46,11 @@ fn bundled_biaxial_scene_parses_and_validates() {
         SampleSpec {
             nx: 10,
             ny: 10,
-            seed: 1
+            seed: 3
         }
     );
-    // Table I written out explicitly, plus the flag the 3 MPa stage needs.
-    assert_eq!(
-        scene.material,
-        Material {
-            allow_large_overlap: true,
-            ..Material::default()
-        }
-    );
+    // Table I written out explicitly; every stress within 1 % of k_n.
+    assert_eq!(scene.material, Material::default());
     assert_eq!(scene.numerics, Numerics::default());
     assert_eq!(scene.output.path.as_deref(), Some(Path::new("out/biaxial")));
     assert_eq!(scene.origin, path.display().to_string());
@@ -72,14 +66,14 @@ fn bundled_biaxial_scene_parses_and_validates() {
             Stage {
                 name: "isotropic compression".into(),
                 kind: StageKind::Isotropic {
-                    pressure: 1.0 / k_n
+                    pressure: 0.5 / k_n
                 },
                 ramp_time: 1.0,
                 relax: true,
             },
             Stage {
                 name: "axial loading".into(),
-                kind: StageKind::Axial { sigma1: 3.0 / k_n },
+                kind: StageKind::Axial { sigma1: 1.5 / k_n },
                 ramp_time: 1.0,
                 relax: true,
             },
@@ -94,14 +88,14 @@ fn bundled_scene_ends_at_q_half_p() {
     let targets = scene.stage_targets();
     assert_eq!(
         targets,
-        vec![(1.0 / k_n, 1.0 / k_n), (3.0 / k_n, 1.0 / k_n)]
+        vec![(0.5 / k_n, 0.5 / k_n), (1.5 / k_n, 0.5 / k_n)]
     );
 
     let (sigma1, sigma3) = targets[1];
     let p = 0.5 * (sigma1 + sigma3) * k_n;
     let q = 0.5 * (sigma1 - sigma3) * k_n;
     assert!(
-        (p - 2.0).abs() < 1e-12 && (q - 1.0).abs() < 1e-12,
+        (p - 1.0).abs() < 1e-12 && (q - 0.5).abs() < 1e-12,
         "p = {p}, q = {q}"
     );
     assert!((q / p - 0.5).abs() < 1e-12);

@@ -84,79 +84,206 @@ const CLOSURE: Real = 1e-9;
 /// Overlaps with a ≤ this · |S|² are touching contacts and count as none.
 const TOUCH_AREA: Real = 1e-12;
 
-/// Parameter intervals [t_in, t_out] of the edges of one polygon that lie inside the other.
+/// Distance from the other polygon's bounding box, relative to the coordinates' magnitude,
+/// beyond which an edge is not clipped: 10⁴ snap distances, more than the snap reaches past a
+/// vertex of interior angle θ (SNAP_DISTANCE / sin(θ/2)) for any θ above 2·10⁻⁴ rad.
+const CULL_DISTANCE: Real = 1e4 * SNAP_DISTANCE;
+
+/// The bounding box of a polygon and the same box loosened by [`CULL_DISTANCE`].
+#[derive(Clone, Copy)]
+struct Bounds {
+    mins: Point,
+    maxs: Point,
+    cull_mins: Point,
+    cull_maxs: Point,
+}
+
+impl Bounds {
+    #[inline(always)]
+    fn of(points: &[Point]) -> Self {
+        let mut mins = points[0];
+        let mut maxs = points[0];
+        for p in &points[1..] {
+            mins.x = if p.x < mins.x { p.x } else { mins.x };
+            mins.y = if p.y < mins.y { p.y } else { mins.y };
+            maxs.x = if p.x > maxs.x { p.x } else { maxs.x };
+            maxs.y = if p.y > maxs.y { p.y } else { maxs.y };
+        }
+        // 1 + the largest coordinate magnitude bounds the `1 + |b0|∞` of every edge's snap.
+        let scale = 1.0 + (-mins.x).max(-mins.y).max(maxs.x).max(maxs.y);
+        let margin = Vector::new(CULL_DISTANCE * scale, CULL_DISTANCE * scale);
+        Bounds {
+            mins,
+            maxs,
+            cull_mins: mins - margin,
+            cull_maxs: maxs + margin,
+        }
+    }
+
+    /// Which sides of the loosened box `p` lies beyond, one bit per side.
+    #[inline(always)]
+    fn outcode(&self, p: &Point) -> u32 {
+        u32::from(p.x < self.cull_mins.x)
+            | u32::from(p.x > self.cull_maxs.x) << 1
+            | u32::from(p.y < self.cull_mins.y) << 2
+            | u32::from(p.y > self.cull_maxs.y) << 3
+    }
+
+    /// Whether `other`'s (tight) box lies beyond one side of this loosened box.
+    #[inline(always)]
+    fn excludes(&self, other: &Bounds) -> bool {
+        other.maxs.x < self.cull_mins.x
+            || other.mins.x > self.cull_maxs.x
+            || other.maxs.y < self.cull_mins.y
+            || other.mins.y > self.cull_maxs.y
+    }
+}
+
+/// Bit i set: edge i of `sub` (from vertex i to i + 1) may meet the polygon bounded by `clip`,
+/// i.e. its two ends do not lie beyond the same side of the loosened box.
+#[inline(always)]
+fn candidate_edges(sub: &[Point], clip: &Bounds) -> u32 {
+    let first = clip.outcode(&sub[0]);
+    let mut prev = first;
+    let mut mask = 0;
+    for (i, p) in sub.iter().enumerate().skip(1) {
+        let code = clip.outcode(p);
+        mask |= u32::from(prev & code == 0) << (i - 1);
+        prev = code;
+    }
+    mask | u32::from(prev & first == 0) << (sub.len() - 1)
+}
+
+/// Parameter intervals [t_in, t_out] of the edges of one polygon that lie inside the other,
+/// valid for the edges in `nonempty` (bit i for edge i).
 struct EdgeIntervals {
     t_in: [Real; MAX_VERTICES],
     t_out: [Real; MAX_VERTICES],
+    nonempty: u32,
 }
 
 impl EdgeIntervals {
     #[inline(always)]
+    fn new() -> Self {
+        EdgeIntervals {
+            t_in: [0.0; MAX_VERTICES],
+            t_out: [1.0; MAX_VERTICES],
+            nonempty: 0,
+        }
+    }
+
+    #[inline(always)]
     fn nonempty(&self, i: usize) -> bool {
-        self.t_out[i] > self.t_in[i]
+        self.nonempty >> i & 1 != 0
     }
 }
 
-/// Clips every edge of `sub` against the half-planes of `clip` (both counter-clockwise) into
-/// `iv`. Returns `false` when an edge line of `clip` separates the polygons.
-/// `sub_is_first` decides collinear same-direction edges: kept for the first polygon, dropped
-/// for the second, so that a shared segment of ∂P is counted once.
+/// The signed distances (times |e|) of `p` and `q` from the line through `b0` along `e`, with a
+/// vertex within round-off of the line put on it: edges that two polygons share up to the last
+/// bit (the Voronoi tiling) must be classified the same way from both sides.
 #[inline(always)]
-fn clip_edges(sub: &[Point], clip: &[Point], sub_is_first: bool, iv: &mut EdgeIntervals) -> bool {
-    let n = sub.len();
+fn snapped_distances(b0: Point, e: Vector, p: &Point, q: &Point) -> (Real, Real) {
+    let c0 = cross(&e, &(p - b0));
+    let c1 = cross(&e, &(q - b0));
+    let scale = 1.0 + b0.x.abs().max(b0.y.abs());
+    // Twice an upper bound of the snap distance, without the square root: a vertex farther than
+    // this from the line is not snapped, which is nearly every vertex.
+    let rough = 2.0 * SNAP_DISTANCE * scale * (e.x.abs() + e.y.abs());
+    if c0.abs() > rough && c1.abs() > rough {
+        return (c0, c1);
+    }
+    let snap = SNAP_DISTANCE * scale * e.norm();
+    let snapped = |c: Real| if c.abs() <= snap { 0.0 } else { c };
+    (snapped(c0), snapped(c1))
+}
+
+/// Clips the edge p → q against the half-planes of `clip` (counter-clockwise) and returns its
+/// parameter interval inside, empty unless t_out > t_in. The lines are tried from `*start` on;
+/// clipping stops as soon as the interval is empty (it can only shrink), and `*start` is left
+/// at the line that emptied it, which is then tried first on the next edge (a separating line
+/// empties every edge). `sub_is_first` decides collinear same-direction edges: kept for the
+/// first polygon, dropped for the second, so that a shared segment of ∂P is counted once.
+#[inline(always)]
+fn clip_edge(
+    p: &Point,
+    q: &Point,
+    clip: &[Point],
+    sub_is_first: bool,
+    start: &mut usize,
+) -> (Real, Real) {
+    const EMPTY: (Real, Real) = (1.0, 0.0);
     let m = clip.len();
-    iv.t_in[..n].fill(0.0);
-    iv.t_out[..n].fill(1.0);
-    let mut f = [0.0; MAX_VERTICES + 1];
-    for j in 0..m {
+    let (mut t_in, mut t_out): (Real, Real) = (0.0, 1.0);
+    let mut j = *start;
+    for _ in 0..m {
+        let next = if j + 1 == m { 0 } else { j + 1 };
         let b0 = clip[j];
-        let e = clip[if j + 1 == m { 0 } else { j + 1 }] - b0;
-        // A vertex within round-off of the line is on it: edges that two polygons share up to
-        // the last bit (the Voronoi tiling) must be classified the same way from both sides.
-        let snap = SNAP_DISTANCE * (1.0 + b0.x.abs().max(b0.y.abs())) * e.norm();
-        let mut any_inside = false;
-        let mut all_inside = true;
-        for i in 0..n {
-            let c = cross(&e, &(sub[i] - b0));
-            let v = if c.abs() <= snap { 0.0 } else { c };
-            f[i] = v;
-            any_inside |= v >= 0.0;
-            all_inside &= v > 0.0;
-        }
-        if !any_inside {
-            return false;
-        }
-        if all_inside {
-            continue;
-        }
-        f[n] = f[0];
-        for i in 0..n {
-            let (f0, f1) = (f[i], f[i + 1]);
-            if f0 >= 0.0 && f1 >= 0.0 {
-                if f0 == 0.0 && f1 == 0.0 && !sub_is_first {
-                    let es = sub[if i + 1 == n { 0 } else { i + 1 }] - sub[i];
-                    if es.dot(&e) > 0.0 {
-                        iv.t_in[i] = 1.0;
-                        iv.t_out[i] = 0.0;
-                    }
+        let e = clip[next] - b0;
+        let (f0, f1) = snapped_distances(b0, e, p, q);
+        if f0 >= 0.0 {
+            if f1 >= 0.0 {
+                if f0 == 0.0 && f1 == 0.0 && !sub_is_first && (q - p).dot(&e) > 0.0 {
+                    *start = j;
+                    return EMPTY;
                 }
+                j = next;
                 continue;
             }
-            // Both outside: empty (t_in = 2 > t_out). One end strictly inside, the other
-            // strictly outside: f0 − f1 ≠ 0 and t* = f0/(f0 − f1) ∈ [0, 1].
-            let t = if (f0 < 0.0) == (f1 < 0.0) {
-                2.0
-            } else {
-                f0 / (f0 - f1)
-            };
-            if f0 < 0.0 {
-                iv.t_in[i] = iv.t_in[i].max(t);
-            } else {
-                iv.t_out[i] = iv.t_out[i].min(t);
+            // Leaving: f0 ≥ 0 > f1, so f0 − f1 > 0 and t* = f0/(f0 − f1) ∈ [0, 1).
+            t_out = t_out.min(f0 / (f0 - f1));
+        } else {
+            if f1 < 0.0 {
+                *start = j;
+                return EMPTY;
             }
+            // Entering: f0 < 0 ≤ f1.
+            t_in = t_in.max(f0 / (f0 - f1));
+        }
+        if !(t_out > t_in) {
+            *start = j;
+            return EMPTY;
+        }
+        j = next;
+    }
+    (t_in, t_out)
+}
+
+/// Clips the edges of `sub` in `candidates` against the half-planes of `clip` (both
+/// counter-clockwise); every other edge is outside.
+#[inline(always)]
+fn clip_edges(sub: &[Point], clip: &[Point], candidates: u32, sub_is_first: bool) -> EdgeIntervals {
+    let mut iv = EdgeIntervals::new();
+    let n = sub.len();
+    let mut start = 0;
+    let mut rest = candidates;
+    while rest != 0 {
+        let i = rest.trailing_zeros() as usize;
+        rest &= rest - 1;
+        let q = &sub[if i + 1 == n { 0 } else { i + 1 }];
+        let (t_in, t_out) = clip_edge(&sub[i], q, clip, sub_is_first, &mut start);
+        if t_out > t_in {
+            iv.t_in[i] = t_in;
+            iv.t_out[i] = t_out;
+            iv.nonempty |= 1 << i;
         }
     }
-    true
+    iv
+}
+
+/// Whether an edge line of `clip` has every vertex of `sub` outside (after the snap).
+#[cold]
+fn separated(sub: &[Point], clip: &[Point]) -> bool {
+    let m = clip.len();
+    (0..m).any(|j| {
+        let b0 = clip[j];
+        let e = clip[if j + 1 == m { 0 } else { j + 1 }] - b0;
+        let snap = SNAP_DISTANCE * (1.0 + b0.x.abs().max(b0.y.abs())) * e.norm();
+        sub.iter().all(|p| {
+            let c = cross(&e, &(p - b0));
+            let v = if c.abs() <= snap { 0.0 } else { c };
+            !(v >= 0.0)
+        })
+    })
 }
 
 /// Running Green's-theorem sums over the pieces of ∂P, about a local origin.
@@ -196,16 +323,22 @@ impl BoundarySums {
 pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> Option<Overlap> {
     debug_assert!(a.len() >= 3 && a.len() <= MAX_VERTICES);
     debug_assert!(b.len() >= 3 && b.len() <= MAX_VERTICES);
-    let mut in_b = EdgeIntervals {
-        t_in: [0.0; MAX_VERTICES],
-        t_out: [1.0; MAX_VERTICES],
-    };
-    let mut in_a = EdgeIntervals {
-        t_in: [0.0; MAX_VERTICES],
-        t_out: [1.0; MAX_VERTICES],
-    };
-    if !clip_edges(a, b, true, &mut in_b) || !clip_edges(b, a, false, &mut in_a) {
+    let bounds_a = Bounds::of(a);
+    let bounds_b = Bounds::of(b);
+    // Every edge of either polygon lies beyond a side of the other's box: no piece survives.
+    if bounds_b.excludes(&bounds_a) && bounds_a.excludes(&bounds_b) {
         return None;
+    }
+    let in_b = clip_edges(a, b, candidate_edges(a, &bounds_b), true);
+    let in_a = clip_edges(b, a, candidate_edges(b, &bounds_a), false);
+    // A separating edge line empties every edge of the polygon it separates, so a separation
+    // is possible only when one side has no piece; it must then be ruled out explicitly (a
+    // piece of the other can survive by the snap alone).
+    match (in_b.nonempty != 0, in_a.nonempty != 0) {
+        (false, false) => return None,
+        (true, false) if separated(b, a) => return None,
+        (false, true) if separated(a, b) => return None,
+        _ => {}
     }
 
     let n = a.len();
@@ -225,10 +358,10 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
     let mut n_cross = 0;
     let mut first_entry = None;
     let mut first_exit = None;
-    for i in 0..n {
-        if !in_b.nonempty(i) {
-            continue;
-        }
+    let mut rest = in_b.nonempty;
+    while rest != 0 {
+        let i = rest.trailing_zeros() as usize;
+        rest &= rest - 1;
         let p0 = a[i];
         let e = a[if i + 1 == n { 0 } else { i + 1 }] - p0;
         let (t0, t1) = (in_b.t_in[i], in_b.t_out[i]);
@@ -247,10 +380,10 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
             first_exit.get_or_insert(q);
         }
     }
-    for i in 0..m {
-        if !in_a.nonempty(i) {
-            continue;
-        }
+    let mut rest = in_a.nonempty;
+    while rest != 0 {
+        let i = rest.trailing_zeros() as usize;
+        rest &= rest - 1;
         let p0 = b[i];
         let e = b[if i + 1 == m { 0 } else { i + 1 }] - p0;
         sums.add_piece(p0 + e * in_a.t_in[i], p0 + e * in_a.t_out[i]);

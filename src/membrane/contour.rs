@@ -29,9 +29,10 @@
 //!   meets a convex polygon in one interval, and that interval is the one just left.
 //! - **Entries that are not.** Within the tolerance, an edge can seem to run inside a neighbour
 //!   it is actually leaving (two copies of a shared vertex a tolerance apart). A switch is taken
-//!   only where the neighbour's boundary turns clockwise from the current edge (outward, as at
-//!   every true entry, where the edge heads into the neighbour), or runs parallel to it; the
-//!   next candidate is tried otherwise.
+//!   where the edge goes deeper than the tolerance into the neighbour, or, where they only touch,
+//!   where the neighbour's boundary from the entry point stays on the outer side of the current
+//!   edge (within the tolerance, over 8 tolerances of its length), as at every true entry;
+//!   otherwise the next candidate is tried.
 //! - **Several neighbours meeting at a point.** The switches at one point are taken one after
 //!   the other; each polygon can be left at most once there, so the walk cannot cycle.
 //! - **Bounded.** The walk takes at most `2 (V + Σ_pairs (n_i + n_j)) + 16` steps for V vertices
@@ -59,10 +60,9 @@ pub const RELATIVE_TOLERANCE: Real = 1e-10;
 /// point snaps to a polygon vertex.
 const MERGE_RADIUS: Real = 4.0;
 
-/// Largest counter-clockwise turn (sine of the angle) from the current edge to the neighbour's
-/// boundary at which a switch is still taken: parallel edges up to round-off and tolerance-scale
-/// misalignment, but no neighbour whose boundary heads into the packing.
-const TURN_TOLERANCE: Real = 1e-9;
+/// Length, in units of the tolerance, of the neighbour's boundary that must stay on the outer side
+/// of the current edge for a touch to count as an entry.
+const PROBE_LENGTH: Real = 8.0;
 
 /// What a contour point is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -482,7 +482,11 @@ fn walk(
     let (mut poly, mut edge, mut s) = (p0, e0, 0.0);
     // Polygons left at the current point: not candidates again until the walk moves on.
     let mut left_here: Vec<u32> = Vec::new();
-    let mut candidates: Vec<(Real, u32)> = Vec::new();
+    let mut candidates: Vec<(Real, Real, u32)> = Vec::new();
+    // Where on its edge the walk first left b_1 (1 = at the edge's end).
+    let mut first_left: Real = 1.0;
+    // (particle, edge, parameter) of the walk at b_1 before it first moved on.
+    let mut start_states: Vec<(u32, usize, Real)> = vec![(p0, e0, 0.0)];
 
     for _ in 0..limit {
         let verts = polys.get(poly);
@@ -504,38 +508,50 @@ fn walk(
                 if hi <= s + eps {
                     continue;
                 }
-                candidates.push((Real::max(lo, s), q));
+                candidates.push((Real::max(lo, s), hi, q));
             }
-            candidates.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+            candidates.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.2.cmp(&y.2)));
         }
-        // The first entry ahead where the neighbour's boundary really turns outward (clockwise)
-        // from this edge; an entry whose boundary turns inward is a tolerance artefact of a
-        // polygon this edge is leaving, not entering.
-        let heading = d / len;
-        let switch = candidates.iter().find_map(|&(at, q)| {
+        // The first entry ahead that is real: either this edge goes deeper than the tolerance into
+        // the neighbour, or (touching within the tolerance) the neighbour's boundary from the
+        // entry point stays on the outer side of this edge, as at every true entry. A touch where
+        // the neighbour's boundary heads into the packing is a tolerance artefact of a polygon
+        // this edge is leaving or passing; the next candidate is tried.
+        let switch = candidates.iter().find_map(|&(at, hi, q)| {
             let qv = polys.get(q);
             let (f, t) = locate(qv, a + d * at, snap);
-            let out = qv[(f + 1) % qv.len()] - qv[f];
-            let turn = cross(&heading, &out) / out.norm();
-            (turn <= TURN_TOLERANCE).then_some((at, q, f, t))
+            let pos = point_on_edge(qv, f, t);
+            let deep = [at, 0.5 * (at + hi), hi]
+                .into_iter()
+                .any(|u| depth_inside(qv, &(a + d * u)) > tol);
+            let outside = || {
+                boundary_ahead(qv, f, pos, PROBE_LENGTH * tol)
+                    .all(|p| cross(&d, &(p - a)) <= tol * len)
+            };
+            (deep || outside()).then_some((at, q, f, t, pos))
         });
 
-        // Back on the edge the contour left b_1 along: closed when b_1 is reached on it.
-        let first = points[0];
-        if points.len() > 1 && poly == first.particle && edge == first.edge as usize {
-            let t0 = if len > 0.0 {
-                (first.pos - a).dot(&d) / (len * len)
-            } else {
-                0.0
-            };
+        // Back at b_1, on an edge the walk was on there before it first moved on.
+        if points.len() > 2 {
             let reach = MERGE_RADIUS * eps;
-            // Coming back onto it past b_1 (after walking round a polygon that touches this
-            // edge) is not a return to b_1.
-            if s <= t0 + reach && switch.is_none_or(|(at, ..)| at >= t0 - reach) {
-                return Ok(close(points, snap));
+            let last_state = start_states.len() - 1;
+            for (k, &(p, e, t0)) in start_states.iter().enumerate() {
+                if (p, e) != (poly, edge) {
+                    continue;
+                }
+                if s <= t0 + reach && switch.is_none_or(|(at, ..)| at >= t0 - reach) {
+                    return Ok(close(points, snap));
+                }
+                // Onto ground already walked, past b_1: the stretch from b_1 to here is not on
+                // the outer boundary after all. Coming back past the point where the walk first
+                // left this edge (after going round a polygon that touches it) is not a return.
+                if k == last_state && s > t0 + reach && s < first_left - reach {
+                    return Ok(close_past_start(points));
+                }
             }
         }
 
+        let left_at = switch.map_or(1.0, |(at, ..)| at);
         let next = match switch {
             None => {
                 edge = (edge + 1) % n;
@@ -548,13 +564,7 @@ fn walk(
                     kind: PointKind::Vertex,
                 }
             }
-            Some((_, q, f, t)) => {
-                let qv = polys.get(q);
-                let pos = if t == 0.0 {
-                    qv[f]
-                } else {
-                    qv[f] + (qv[(f + 1) % qv.len()] - qv[f]) * t
-                };
+            Some((_, q, f, t, pos)) => {
                 let from = poly;
                 (poly, edge, s) = (q, f, t);
                 ContourPoint {
@@ -567,14 +577,22 @@ fn walk(
             }
         };
 
+        // b_1 keeps its position (the lowest vertex) through merges, and remembers every edge
+        // the walk was on there.
+        let single = points.len() == 1;
         let last = points
             .last_mut()
             .expect("the contour starts with one point");
         if (next.pos - last.pos).norm() <= snap {
+            let pos = if single { last.pos } else { next.pos };
             *last = ContourPoint {
                 kind: merged_kind(last.kind, next),
+                pos,
                 ..next
             };
+            if single {
+                start_states.push((poly, edge, s));
+            }
             if let PointKind::Crossing { other } = next.kind {
                 left_here.push(other);
             }
@@ -582,6 +600,9 @@ fn walk(
             left_here.clear();
             if let PointKind::Crossing { other } = next.kind {
                 left_here.push(other);
+            }
+            if points.len() == 1 {
+                first_left = left_at;
             }
             points.push(next);
         }
@@ -605,6 +626,67 @@ fn merged_kind(last: PointKind, next: ContourPoint) -> PointKind {
         }
         _ => PointKind::Vertex,
     }
+}
+
+/// How deep `p` lies inside the convex polygon `q`: the least signed distance to its edge lines
+/// (negative outside).
+fn depth_inside(q: &[Point], p: &Point) -> Real {
+    let n = q.len();
+    (0..n)
+        .map(|k| {
+            let e = q[(k + 1) % n] - q[k];
+            cross(&e, &(p - q[k])) / e.norm()
+        })
+        .fold(Real::INFINITY, Real::min)
+}
+
+/// Points along the boundary of `q`, counter-clockwise from `pos` on edge `f`, over `length`: the
+/// vertices passed and the end point.
+fn boundary_ahead(q: &[Point], f: usize, pos: Point, length: Real) -> impl Iterator<Item = Point> {
+    let n = q.len();
+    let mut at = pos;
+    let mut edge = f;
+    let mut left = length;
+    (0..n).map_while(move |_| {
+        if left <= 0.0 {
+            return None;
+        }
+        let end = q[(edge + 1) % n];
+        let step = (end - at).norm();
+        if step >= left {
+            at += (end - at) * (left / step);
+            left = 0.0;
+        } else {
+            at = end;
+            left -= step;
+            edge = (edge + 1) % n;
+        }
+        Some(at)
+    })
+}
+
+/// The point at parameter `t` along edge `f` of polygon `q`.
+fn point_on_edge(q: &[Point], f: usize, t: Real) -> Point {
+    if t == 0.0 {
+        q[f]
+    } else {
+        q[f] + (q[(f + 1) % q.len()] - q[f]) * t
+    }
+}
+
+/// Closes a contour whose walk came back onto its first edge between the first point and where
+/// it first left that edge: the first point is dropped (the last one, on the same edge, takes
+/// its place) and the list is rotated to start at the lowest point again (ties: smallest x).
+fn close_past_start(mut points: Vec<ContourPoint>) -> Vec<ContourPoint> {
+    points.remove(0);
+    let lowest = (0..points.len())
+        .min_by(|&i, &j| {
+            let (p, q) = (points[i].pos, points[j].pos);
+            p.y.total_cmp(&q.y).then(p.x.total_cmp(&q.x))
+        })
+        .unwrap_or(0);
+    points.rotate_left(lowest);
+    points
 }
 
 /// Closes the contour at its first point: drops trailing points that coincide with it and records

@@ -14,6 +14,10 @@ use crate::scene::{Scene, Stage};
 use super::loading::MembraneLoading;
 use super::measure::{coordination, love_stress, unbalanced_force_ratio, void_ratio};
 
+/// A particle off the membrane at this many consecutive relaxation checks has left the packing:
+/// a contact that opens for a moment during a rearrangement closes again within one or two.
+const DETACHED_CHECKS: usize = 3;
+
 /// How a stage ended.
 #[derive(Clone, Debug, PartialEq)]
 pub enum StageOutcome {
@@ -223,6 +227,14 @@ impl<'s> Run<'s> {
         &self.engine.particles.position
     }
 
+    /// Particles the last membrane could not reach (not connected to the main cluster).
+    pub fn detached(&self) -> Vec<u32> {
+        self.loading
+            .membrane()
+            .map(|m| m.contour().detached().to_vec())
+            .unwrap_or_default()
+    }
+
     fn step(&mut self, stage: usize) -> Result<(), RunError> {
         self.engine
             .step(&mut self.loading)
@@ -281,6 +293,8 @@ impl<'s> Run<'s> {
         let mut last_steps = self.engine.step_count();
         let mut outcome = None;
         let mut strain_history: Vec<(Real, Real)> = Vec::new();
+        // Consecutive checks at which some particle was off the membrane's cluster.
+        let mut detached_checks = 0;
 
         let total_steps = ramp_steps + if stage.relax { max_relax_steps } else { 0 };
         for n in 1..=total_steps {
@@ -302,6 +316,22 @@ impl<'s> Run<'s> {
                         reason: format!(
                             "strain {strain:.3} exceeds the cap {} at t = {:.4}",
                             relax.strain_cap, m.time
+                        ),
+                    });
+                    break;
+                }
+                let detached = self.detached();
+                detached_checks = if detached.is_empty() {
+                    0
+                } else {
+                    detached_checks + 1
+                };
+                if detached_checks >= DETACHED_CHECKS {
+                    outcome = Some(StageOutcome::Failed {
+                        reason: format!(
+                            "particle(s) {detached:?} left the packing (off the membrane since \
+                             t ≈ {:.4}): the sample lost cohesion at its boundary",
+                            m.time - (DETACHED_CHECKS - 1) as Real * check as Real * dt
                         ),
                     });
                     break;
