@@ -519,6 +519,30 @@ fn bench_group(c: &mut Criterion, name: &str, pairs: &[Pair]) {
 }
 
 fn bench(c: &mut Criterion) {
+    if std::env::var_os("OVERLAP_STATS").is_some() {
+        let sample = sample();
+        for pairs in [pushed_pairs(&sample), near_miss_pairs(&sample)] {
+            for s in &polypack::geometry::STATS {
+                s.store(0, std::sync::atomic::Ordering::Relaxed);
+            }
+            for p in &pairs {
+                overlap(&p.a, &p.ca, &p.b, &p.cb);
+            }
+            let v: Vec<f64> = polypack::geometry::STATS
+                .iter()
+                .map(|s| s.load(std::sync::atomic::Ordering::Relaxed) as f64 / pairs.len() as f64)
+                .collect();
+            eprintln!(
+                "per pair: clipped edges {:.2}, (edge,line) {:.2}, divisions {:.2}, nonempty {:.2}, passed reject {:.2}, vertices {:.2}",
+                v[0], v[1], v[2], v[3], v[4], v[5]
+            );
+        }
+        std::process::exit(0);
+    }
+    if std::env::var_os("OVERLAP_FUZZ").is_some() {
+        fuzz::run();
+        std::process::exit(0);
+    }
     let sample = sample();
     let pushed = pushed_pairs(&sample);
     let near_miss = near_miss_pairs(&sample);
@@ -536,3 +560,268 @@ fn bench(c: &mut Criterion) {
 
 criterion_group!(benches, bench);
 criterion_main!(benches);
+
+// FUZZ-BEGIN (temporary)
+pub mod fuzz {
+    use super::*;
+    use polypack::geometry::{ConvexPolygon, area_centroid};
+    use polypack::math::{Real, Vector};
+
+    fn hull(mut pts: Vec<Point>) -> Vec<Point> {
+        pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+        pts.dedup();
+        if pts.len() < 3 {
+            return pts;
+        }
+        let cr =
+            |o: &Point, a: &Point, b: &Point| (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
+        let mut lower: Vec<Point> = Vec::new();
+        for p in &pts {
+            while lower.len() >= 2 && cr(&lower[lower.len() - 2], &lower[lower.len() - 1], p) <= 0.0
+            {
+                lower.pop();
+            }
+            lower.push(*p);
+        }
+        let mut upper: Vec<Point> = Vec::new();
+        for p in pts.iter().rev() {
+            while upper.len() >= 2 && cr(&upper[upper.len() - 2], &upper[upper.len() - 1], p) <= 0.0
+            {
+                upper.pop();
+            }
+            upper.push(*p);
+        }
+        lower.pop();
+        upper.pop();
+        lower.extend(upper);
+        lower
+    }
+
+    fn random_convex(rng: &mut impl Rng) -> ConvexPolygon {
+        let n = rng.random_range(3..=12);
+        loop {
+            let (rx, ry) = (rng.random_range(0.3..1.5), rng.random_range(0.3..1.5));
+            let mut angles: Vec<Real> = (0..n)
+                .map(|_| rng.random_range(0.0..std::f64::consts::TAU))
+                .collect();
+            angles.sort_by(f64::total_cmp);
+            let pts: Vec<Point> = angles
+                .iter()
+                .map(|t| Point::new(rx * t.cos(), ry * t.sin()))
+                .collect();
+            if let Ok((poly, _)) = ConvexPolygon::from_world_vertices(&pts) {
+                return poly;
+            }
+        }
+    }
+
+    struct Stats {
+        compared: usize,
+        some: usize,
+        mismatches: usize,
+    }
+
+    fn check(st: &mut Stats, a: &[Point], b: &[Point], what: &str) {
+        if a.len() < 3 || b.len() < 3 || a.len() > 32 || b.len() > 32 {
+            return;
+        }
+        let ca = area_centroid(a, a[0]).1;
+        let cb = area_centroid(b, b[0]).1;
+        for (x, cx, y, cy) in [(a, &ca, b, &cb), (b, &cb, a, &ca)] {
+            let ours = overlap(x, cx, y, cy);
+            let theirs = reference::overlap_reference_kernel(x, cx, y, cy);
+            st.compared += 1;
+            st.some += usize::from(theirs.is_some());
+            if bits(&ours) != bits(&theirs) {
+                st.mismatches += 1;
+                if st.mismatches < 10 {
+                    eprintln!(
+                        "MISMATCH [{what}]\n  ours {ours:?}\n  ref  {theirs:?}\n  a={x:?}\n  b={y:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    pub fn run() {
+        let mut st = Stats {
+            compared: 0,
+            some: 0,
+            mismatches: 0,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(99);
+        // 1. random ellipse polygons.
+        for _ in 0..300_000 {
+            let pa = random_convex(&mut rng);
+            let pb = random_convex(&mut rng);
+            let ia = Isometry::new(
+                Vector::new(rng.random_range(-5.0..5.0), rng.random_range(-5.0..5.0)),
+                rng.random_range(-3.2..3.2),
+            );
+            let dir = rng.random_range(0.0..std::f64::consts::TAU);
+            let dist = rng.random_range(0.0..(pa.radius() + pb.radius()) * 1.2);
+            let ib = Isometry::new(
+                ia.translation.vector + Vector::new(dir.cos(), dir.sin()) * dist,
+                rng.random_range(-3.2..3.2),
+            );
+            check(
+                &mut st,
+                &pa.world_vertices(&ia),
+                &pb.world_vertices(&ib),
+                "ellipse",
+            );
+        }
+        eprintln!(
+            "ellipse: {} compared, {} some, {} mismatches",
+            st.compared, st.some, st.mismatches
+        );
+        // 2. integer-grid hulls with integer offsets (collinear edges, vertices on edges, touching).
+        for _ in 0..300_000 {
+            let k = rng.random_range(3..9);
+            let r = rng.random_range(2..6);
+            let mk = |rng: &mut ChaCha8Rng| {
+                hull(
+                    (0..k)
+                        .map(|_| {
+                            Point::new(
+                                rng.random_range(-r..=r) as Real,
+                                rng.random_range(-r..=r) as Real,
+                            )
+                        })
+                        .collect(),
+                )
+            };
+            let a = mk(&mut rng);
+            let off = Vector::new(
+                rng.random_range(-2 * r..=2 * r) as Real,
+                rng.random_range(-2 * r..=2 * r) as Real,
+            );
+            let b: Vec<Point> = mk(&mut rng).into_iter().map(|p| p + off).collect();
+            check(&mut st, &a, &b, "grid");
+            // and the same scaled and shifted off the integers, with ulp-level perturbation
+            let s = rng.random_range(0.1..3.0);
+            let sh = Vector::new(rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0));
+            let tiny =
+                [0.0, 1e-16, 1e-15, 1e-14, 1e-13, 1e-12, 1e-11, 1e-9][rng.random_range(0..8)];
+            let pert = Vector::new(
+                rng.random_range(-tiny..=tiny),
+                rng.random_range(-tiny..=tiny),
+            );
+            let a2: Vec<Point> = a.iter().map(|p| Point::from(p.coords * s + sh)).collect();
+            let b2: Vec<Point> = b
+                .iter()
+                .map(|p| Point::from(p.coords * s + sh + pert))
+                .collect();
+            check(&mut st, &a2, &b2, "grid-scaled");
+        }
+        eprintln!(
+            "grid: {} compared, {} some, {} mismatches",
+            st.compared, st.some, st.mismatches
+        );
+        // 3. the Voronoi tiling, exactly touching and displaced by tiny amounts.
+        for seed in 1..6u64 {
+            let sample = Sample::generate(&SampleSpec {
+                nx: 10,
+                ny: 10,
+                seed,
+            })
+            .unwrap();
+            let n = sample.len();
+            let bx = super::boxes(&sample);
+            for i in 0..n {
+                for j in i + 1..n {
+                    if !bx[i].loosened(0.05).intersects(&bx[j].loosened(0.05)) {
+                        continue;
+                    }
+                    let d = sample.positions[j] - sample.positions[i];
+                    for eps in [
+                        0.0, 1e-16, -1e-16, 1e-15, -1e-15, 1e-14, -1e-14, 1e-13, -1e-13, 1e-12,
+                        -1e-12, 1e-10, -1e-10, -1e-3, 1e-3, -0.05,
+                    ] {
+                        for twist in [0.0, 1e-14, 1e-9] {
+                            let pose_i = Isometry::new(sample.positions[i].coords, 0.0);
+                            let pose_j = Isometry::new(sample.positions[j].coords + d * eps, twist);
+                            let a = sample.polygons[i].world_vertices(&pose_i);
+                            let b = sample.polygons[j].world_vertices(&pose_j);
+                            check(&mut st, &a, &b, "tiling-pose");
+                        }
+                    }
+                    check(
+                        &mut st,
+                        &sample.world_vertices(i),
+                        &sample.world_vertices(j),
+                        "tiling",
+                    );
+                }
+            }
+        }
+        eprintln!(
+            "tiling: {} compared, {} some, {} mismatches",
+            st.compared, st.some, st.mismatches
+        );
+        // 4. thin slivers and needles.
+        for _ in 0..200_000 {
+            let w = [1e-2, 1e-4, 1e-6, 1e-8][rng.random_range(0..4)];
+            let needle = vec![
+                Point::new(0.0, 0.0),
+                Point::new(1.0, -w),
+                Point::new(1.0, w),
+            ];
+            let ang: Real = rng.random_range(-3.2..3.2);
+            let iso = Isometry::new(
+                Vector::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0)),
+                ang,
+            );
+            let a: Vec<Point> = needle.iter().map(|p| iso * p).collect();
+            let pb = random_convex(&mut rng);
+            let ib = Isometry::new(
+                Vector::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0)),
+                rng.random_range(-3.2..3.2),
+            );
+            check(&mut st, &a, &pb.world_vertices(&ib), "needle");
+        }
+        eprintln!(
+            "needles: {} compared, {} some, {} mismatches",
+            st.compared, st.some, st.mismatches
+        );
+        // 5. a box edge just beyond a needle's tip.
+        for w in [1e-2, 1e-4, 1e-6, 1e-8, 1e-10] {
+            for k in 0..200 {
+                let d = 10f64.powf(-16.0 + 14.0 * k as f64 / 200.0);
+                for s in [1.0, -1.0] {
+                    let needle = vec![
+                        Point::new(0.0, 0.0),
+                        Point::new(1.0, -w),
+                        Point::new(1.0, w),
+                    ];
+                    let bx = vec![
+                        Point::new(-s * d - 1.0, -1.0),
+                        Point::new(-s * d, -1.0),
+                        Point::new(-s * d, 1.0),
+                        Point::new(-s * d - 1.0, 1.0),
+                    ];
+                    let before = st.mismatches;
+                    check(&mut st, &needle, &bx, "tip");
+                    if st.mismatches > before {
+                        eprintln!("tip mismatch w={w} d={d} s={s}");
+                    }
+                    // rotated so the box is not axis-aligned with the needle
+                    let iso = Isometry::new(Vector::new(0.3, 0.7), 0.4);
+                    let n2: Vec<Point> = needle.iter().map(|p| iso * p).collect();
+                    let b2: Vec<Point> = bx.iter().map(|p| iso * p).collect();
+                    let before = st.mismatches;
+                    check(&mut st, &n2, &b2, "tip-rot");
+                    if st.mismatches > before {
+                        eprintln!("tip-rot mismatch w={w} d={d} s={s}");
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "tips: {} compared, {} some, {} mismatches",
+            st.compared, st.some, st.mismatches
+        );
+        assert_eq!(st.mismatches, 0);
+    }
+}
+// FUZZ-END

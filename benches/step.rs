@@ -1,14 +1,16 @@
 //! Steps per second and particle-steps per second for dense packings (the Voronoi tiling
-//! compressed by 0.1 %, every neighbour in contact) of 10 × 10, 32 × 32 and 100 × 100 polygons,
-//! with 1 and 2 threads, for each integrator, and where the time of a step goes.
+//! compressed by 0.1 %, every neighbour in contact, held by the membrane at σ/k_n = 10⁻³) of
+//! 10 × 10, 32 × 32 and 100 × 100 polygons, with 1 and 2 threads, for each integrator, and where
+//! the time of a step goes.
 //!
 //! Run with `cargo bench --bench step`. Prints a table (criterion is not used: one measurement
 //! per configuration is a few hundred steps of a state that must not drift far from dense).
 
 use std::time::Instant;
 
-use polypack::dynamics::{Engine, EngineConfig, IntegratorKind, Particles, Unloaded};
+use polypack::dynamics::{Engine, EngineConfig, IntegratorKind, Particles};
 use polypack::math::{Point, Real};
+use polypack::protocol::MembraneLoading;
 use polypack::sample::{Sample, SampleSpec};
 
 fn dense(n: u32) -> Particles {
@@ -33,7 +35,7 @@ fn main() {
         .filter(|a| !a.starts_with("--"))
         .collect();
     println!(
-        "{:>5} {:>7} {:>7} {:>9} {:>12} {:>16} {:>9} | share of step: vertices, neighbours, contacts, accumulation, integration",
+        "{:>5} {:>7} {:>7} {:>9} {:>12} {:>16} {:>9} | share of step: vertices, neighbours, contacts, accumulation, membrane, integration",
         "n", "integr", "threads", "contacts", "steps/s", "particle-steps/s", "per core"
     );
     for side in [10u32, 32, 100] {
@@ -52,11 +54,14 @@ fn main() {
                         ..EngineConfig::default()
                     };
                     let mut e = Engine::new(dense(side), config);
-                    e.run(5, &mut Unloaded).expect("warm-up");
+                    let mut membrane = MembraneLoading::new(0.25 * std::f64::consts::PI, 10);
+                    membrane.s1 = 1e-3;
+                    membrane.s3 = 1e-3;
+                    e.run(5, &mut membrane).expect("warm-up");
                     let base = *e.timings();
                     let steps = (200_000 / (side * side) as u64).clamp(20, 2000);
                     let start = Instant::now();
-                    e.run(steps, &mut Unloaded).expect("a stable run");
+                    e.run(steps, &mut membrane).expect("a stable run");
                     let wall = start.elapsed().as_secs_f64();
                     let t = e.timings();
                     let parts = [
@@ -64,6 +69,7 @@ fn main() {
                         t.neighbour_search - base.neighbour_search,
                         t.contacts - base.contacts,
                         t.accumulation - base.accumulation,
+                        t.external_loads - base.external_loads,
                         t.integration - base.integration,
                     ];
                     let total: f64 = parts.iter().map(|d| d.as_secs_f64()).sum();

@@ -11,6 +11,7 @@ pub mod geometry;
 pub mod math;
 pub mod membrane;
 pub mod protocol;
+pub mod record;
 pub mod sample;
 pub mod scene;
 

@@ -54,8 +54,14 @@ fn check_contour_structure(packing: &Packing, contour: &Contour, tol: Real) {
 /// cluster: no contour point or piece lies inside any polygon (it is on the union's boundary),
 /// and every vertex of the cluster is inside the contour or on it (it is the outer boundary).
 fn check_outer_boundary(packing: &Packing, contour: &Contour, tol: Real) {
+    assert_eq!(self_intersection(&contour.positions()), None);
+    check_outer_boundary_up_to_tolerance(packing, contour, tol);
+}
+
+/// [`check_outer_boundary`] without exact simplicity: for perturbations at the scale of the walk's
+/// tolerance, where the walls of a gap narrower than that may cross by less than it.
+fn check_outer_boundary_up_to_tolerance(packing: &Packing, contour: &Contour, tol: Real) {
     let pos = contour.positions();
-    assert_eq!(self_intersection(&pos), None);
     let n = pos.len();
     for k in 0..n {
         let (a, b) = (pos[k], pos[(k + 1) % n]);
@@ -255,7 +261,7 @@ fn a_non_finite_polygon_is_named() {
 }
 
 proptest::proptest! {
-    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(48))]
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
 
     /// Random samples, squeezes and perturbations: the walk always closes on the outer boundary.
     #[test]
@@ -271,5 +277,35 @@ proptest::proptest! {
         let contour = packing.walk();
         check_outer_boundary(&packing, &contour, 1e-9);
         check_contour_structure(&packing, &contour, 1e-9);
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+
+    /// Squeezes, rotations and shifts at every scale from far below the walk's tolerance (1e-10 of
+    /// the polygon size) to a fifth of a cell: the walk closes on the outer boundary, exactly
+    /// simple once the perturbation is well above the tolerance.
+    #[test]
+    fn random_packings_at_every_scale_give_the_outer_boundary(
+        nx in 1u32..12,
+        ny in 1u32..12,
+        seed in 0u64..1_000_000,
+        squeeze_exp in -13.0f64..-0.9,
+        angle_exp in -13.0f64..-0.7,
+        shift_exp in -13.0f64..-0.9,
+        squeeze_on in proptest::bool::ANY,
+    ) {
+        let squeeze = if squeeze_on { 1.0 - 10f64.powf(squeeze_exp) } else { 1.0 };
+        let packing = squeezed(nx, ny, seed, squeeze, 10f64.powf(angle_exp), 10f64.powf(shift_exp));
+        let contour = packing.walk();
+        let coarse = angle_exp > -7.0 || shift_exp > -7.0 || (squeeze_on && squeeze_exp > -7.0);
+        if coarse {
+            check_outer_boundary(&packing, &contour, 1e-9);
+            check_contour_structure(&packing, &contour, 1e-9);
+        } else {
+            check_outer_boundary_up_to_tolerance(&packing, &contour, 1e-8);
+            check_contour_structure(&packing, &contour, 1e-8);
+        }
     }
 }

@@ -25,6 +25,12 @@ fn packings() -> Vec<(String, Packing)> {
         ));
     }
     all.push(("perturbed 32x32/7".into(), perturbed(32, 32, 7, 0.01, 0.01)));
+    for seed in [1, 2] {
+        all.push((
+            format!("squeezed 10x10/{seed}"),
+            squeezed(10, 10, seed, 0.995, 0.01, 0.005),
+        ));
+    }
     all.push((
         "perturbed 10x10/8 coarse".into(),
         perturbed(10, 10, 8, 0.05, 0.03),
@@ -95,7 +101,7 @@ fn lowering_the_threshold_only_adds_points() {
             counts.push(set.len());
             previous = Some(set);
         }
-        if name.starts_with("perturbed") {
+        if !name.starts_with("tiling") {
             // A rough outline has dents the lower thresholds reach.
             assert!(counts[3] > counts[0], "{name}: {counts:?}");
         }

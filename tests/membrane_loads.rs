@@ -42,6 +42,10 @@ fn membranes() -> Vec<(String, Membrane)> {
                 perturbed(10, 10, seed, 0.01, 0.01).membrane(theta),
             ));
         }
+        all.push((
+            format!("squeezed θ={theta:.3}"),
+            squeezed(10, 10, 4, 0.995, 0.01, 0.005).membrane(theta),
+        ));
     }
     all
 }

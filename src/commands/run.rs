@@ -35,7 +35,7 @@ impl Observer for Display {
         }
     }
 
-    fn stage_end(&mut self, r: &StageReport) {
+    fn stage_end(&mut self, _run: &Run<'_>, r: &StageReport) {
         let line = format!(
             "stage {} {}: {} after {} steps ({:.1} s)",
             r.index + 1,
@@ -98,14 +98,23 @@ pub fn summary_table(scene: &Scene, s: &RunSummary) -> String {
     let mut t = String::new();
     let _ = writeln!(
         t,
-        "scene {} — {} × {} sample, seed {}, {} particles; initial coordination N0 = {:.3}",
+        "scene {} — {} × {} sample, seed {}, {} particles",
         scene.origin,
         scene.sample.nx,
         scene.sample.ny,
         scene.sample.seed,
         scene.sample.nx * scene.sample.ny,
-        s.initial.coordination
     );
+    if let Some(tiling) = &s.tiling {
+        let _ = writeln!(
+            t,
+            "initial coordination from shared edges N0 = {:.3} (all cells), {} (interior cells); paper: 6.0",
+            tiling.mean_coordination,
+            tiling
+                .mean_coordination_interior
+                .map_or("n/a".to_string(), |n| format!("{n:.3}"))
+        );
+    }
     let _ = writeln!(
         t,
         "{:<28} {:>9} {:>9} {:>9} {:>9} {:>10} {:>10} {:>6} {:>9} {:>8} {:>11}",
@@ -141,6 +150,22 @@ pub fn summary_table(scene: &Scene, s: &RunSummary) -> String {
         if let StageOutcome::Failed { reason } = &r.outcome {
             let _ = writeln!(t, "    failed: {reason}");
         }
+    }
+    if let Some(last) = s.stages.last() {
+        let l = &last.end.ledger;
+        let _ = writeln!(
+            t,
+            "energy ledger (units k_n ℓ0²): external work {:.4e}, elastic {:.4e}, kinetic {:.2e}, \
+             dissipated {:.4e} (viscous {:.4e}, sliding {:.4e}); residual {:.3e} = {:.2} % of the work",
+            l.external_work,
+            l.elastic(),
+            l.kinetic(),
+            l.dissipated(),
+            l.dissipated_viscous,
+            l.dissipated_sliding,
+            l.residual(),
+            100.0 * l.residual() / l.external_work.abs().max(1e-300)
+        );
     }
     let _ = writeln!(
         t,

@@ -212,6 +212,7 @@ fn clip_edge(
     start: &mut usize,
 ) -> (Real, Real) {
     const EMPTY: (Real, Real) = (1.0, 0.0);
+    STATS[0].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let m = clip.len();
     let (mut t_in, mut t_out): (Real, Real) = (0.0, 1.0);
     let mut j = *start;
@@ -220,6 +221,7 @@ fn clip_edge(
         let b0 = clip[j];
         let e = clip[next] - b0;
         let (f0, f1) = snapped_distances(b0, e, p, q);
+        STATS[1].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         if f0 >= 0.0 {
             if f1 >= 0.0 {
                 if f0 == 0.0 && f1 == 0.0 && !sub_is_first && (q - p).dot(&e) > 0.0 {
@@ -231,6 +233,7 @@ fn clip_edge(
             }
             // Leaving: f0 ≥ 0 > f1, so f0 − f1 > 0 and t* = f0/(f0 − f1) ∈ [0, 1).
             t_out = t_out.min(f0 / (f0 - f1));
+            STATS[2].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         } else {
             if f1 < 0.0 {
                 *start = j;
@@ -238,6 +241,7 @@ fn clip_edge(
             }
             // Entering: f0 < 0 ≤ f1.
             t_in = t_in.max(f0 / (f0 - f1));
+            STATS[2].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         }
         if !(t_out > t_in) {
             *start = j;
@@ -265,6 +269,7 @@ fn clip_edges(sub: &[Point], clip: &[Point], candidates: u32, sub_is_first: bool
             iv.t_in[i] = t_in;
             iv.t_out[i] = t_out;
             iv.nonempty |= 1 << i;
+            STATS[3].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         }
     }
     iv
@@ -320,6 +325,8 @@ impl BoundarySums {
 /// The overlap of the convex polygons `a` and `b`, given by their world-frame vertices
 /// (counter-clockwise) and the world positions of their centroids, or `None` when they do not
 /// overlap (including touching only). Never returns non-finite values for finite input.
+pub static STATS: [std::sync::atomic::AtomicUsize; 8] =
+    [const { std::sync::atomic::AtomicUsize::new(0) }; 8];
 pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> Option<Overlap> {
     debug_assert!(a.len() >= 3 && a.len() <= MAX_VERTICES);
     debug_assert!(b.len() >= 3 && b.len() <= MAX_VERTICES);
@@ -329,6 +336,11 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
     if bounds_b.excludes(&bounds_a) && bounds_a.excludes(&bounds_b) {
         return None;
     }
+    STATS[4].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    STATS[5].fetch_add(
+        (a.len() + b.len()) as usize,
+        std::sync::atomic::Ordering::Relaxed,
+    );
     let in_b = clip_edges(a, b, candidate_edges(a, &bounds_b), true);
     let in_a = clip_edges(b, a, candidate_edges(b, &bounds_a), false);
     // A separating edge line empties every edge of the polygon it separates, so a separation

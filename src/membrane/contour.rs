@@ -9,9 +9,9 @@
 //! (Cyrus–Beck clipping against Q grown by the tolerance); the walk switches to the neighbour
 //! whose interval starts first ahead of the current position, at that point, which is the
 //! crossing point q ∈ P ∩ Q of the paper. It continues on Q from the edge of Q that contains q,
-//! and ends when it reaches p again along the edge it left p on (coming near p on another
-//! polygon, or back onto that edge past p after going round a polygon that touches it, is not
-//! the end).
+//! and ends when, with at least three points found, it reaches p again on an edge it was on at
+//! p (coming near p on another polygon, or back onto that edge past p after going round a
+//! polygon that touches it, is not the end).
 //!
 //! # Robustness
 //! - **Tolerance.** Positions are compared with `tol = RELATIVE_TOLERANCE × the mean polygon
@@ -607,10 +607,12 @@ fn walk(
             points.push(next);
         }
     }
+    let verts = polys.get(poly);
+    let at = verts[edge] + (verts[(edge + 1) % verts.len()] - verts[edge]) * s;
     Err(MembraneError::WalkDidNotClose {
         particle: poly,
-        x: polys.get(poly)[edge].x,
-        y: polys.get(poly)[edge].y,
+        x: at.x,
+        y: at.y,
         steps: limit,
     })
 }

@@ -7,5 +7,6 @@ pub mod runner;
 
 pub use loading::MembraneLoading;
 pub use runner::{
-    Measurement, Observer, Progress, Run, RunError, RunSummary, StageOutcome, StageReport,
+    Measurement, Observer, Progress, Run, RunError, RunSummary, StageCursor, StageOutcome,
+    StageReport,
 };

@@ -8,7 +8,7 @@ use nalgebra::Matrix2;
 use crate::dynamics::{DynamicsError, EnergyLedger, Engine, Particles};
 use crate::math::{Isometry, Point, Real};
 use crate::membrane::{average_displacement_gradient, extents};
-use crate::sample::{Sample, SampleError};
+use crate::sample::{Sample, SampleError, SampleSummary};
 use crate::scene::{Scene, Stage};
 
 use super::loading::MembraneLoading;
@@ -112,9 +112,34 @@ pub struct Progress<'a> {
 }
 
 /// Who is told what happens during a run (the command line's progress display, a recorder).
+/// Every method has an empty default: an observer pays only for what it listens to.
 pub trait Observer {
+    /// A stage begins (its cursor is set).
+    fn stage_start(&mut self, _run: &Run<'_>, _stage: usize) {}
+    /// A time step of a stage has been taken.
+    fn step(&mut self, _run: &Run<'_>) {}
+    /// About five times a second of wall time.
     fn progress(&mut self, _p: &Progress<'_>) {}
-    fn stage_end(&mut self, _r: &StageReport) {}
+    /// A stage ended (the run's state is the stage's end state).
+    fn stage_end(&mut self, _run: &Run<'_>, _r: &StageReport) {}
+}
+
+/// Where a stage is: everything the stage loop keeps, so that a checkpoint can capture it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StageCursor {
+    pub stage: usize,
+    /// Steps taken in this stage.
+    pub n: u64,
+    /// Applied (σ1, σ3)/k_n when the stage began, and its target.
+    pub start: (Real, Real),
+    pub target: (Real, Real),
+    /// Engine step and time when the stage began.
+    pub step0: u64,
+    pub t0: Real,
+    /// (time, largest |strain|) at each relaxation check, for the failure test.
+    pub strain_history: Vec<(Real, Real)>,
+    /// Consecutive checks with a particle off the membrane.
+    pub detached_checks: usize,
 }
 
 /// Why a run could not go on (a failed stage is an outcome, not an error).
@@ -134,6 +159,9 @@ pub enum RunError {
 /// The whole run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunSummary {
+    /// The tiling's summary (coordination from shared edges: the paper's N0), when the run
+    /// started from a generated sample.
+    pub tiling: Option<SampleSummary>,
     pub initial: Measurement,
     pub stages: Vec<StageReport>,
     pub wall: Duration,
@@ -157,6 +185,8 @@ pub struct Run<'s> {
     pub engine: Engine,
     pub loading: MembraneLoading,
     reference: Vec<Isometry>,
+    tiling: Option<SampleSummary>,
+    cursor: Option<StageCursor>,
 }
 
 impl<'s> Run<'s> {
@@ -164,7 +194,9 @@ impl<'s> Run<'s> {
     pub fn new(scene: &'s Scene) -> Result<Self, RunError> {
         let sample = Sample::generate(&scene.sample)?;
         let particles = Particles::from_sample(&sample);
-        Ok(Self::from_particles(scene, particles))
+        let mut run = Self::from_particles(scene, particles);
+        run.tiling = Some(sample.summary());
+        Ok(run)
     }
 
     /// A run on given particles (tests use this to start from prepared states).
@@ -178,6 +210,8 @@ impl<'s> Run<'s> {
             ),
             scene,
             reference,
+            tiling: None,
+            cursor: None,
         }
     }
 
@@ -255,7 +289,7 @@ impl<'s> Run<'s> {
         let targets = self.scene.stage_targets();
         for k in 0..self.scene.stages.len() {
             let report = self.run_stage(k, targets[k], observer)?;
-            observer.stage_end(&report);
+            observer.stage_end(self, &report);
             let failed = matches!(report.outcome, StageOutcome::Failed { .. });
             stages.push(report);
             if failed {
@@ -263,6 +297,7 @@ impl<'s> Run<'s> {
             }
         }
         Ok(RunSummary {
+            tiling: self.tiling.clone(),
             initial,
             stages,
             wall: started.elapsed(),
@@ -279,12 +314,32 @@ impl<'s> Run<'s> {
         target: (Real, Real),
         observer: &mut dyn Observer,
     ) -> Result<StageReport, RunError> {
+        self.cursor = Some(StageCursor {
+            stage: k,
+            n: 0,
+            start: (self.loading.s1, self.loading.s3),
+            target,
+            step0: self.engine.step_count(),
+            t0: self.engine.time(),
+            strain_history: Vec::new(),
+            detached_checks: 0,
+        });
+        observer.stage_start(self, k);
+        self.continue_stage(observer)
+    }
+
+    /// Where the running stage is (None between stages).
+    pub fn cursor(&self) -> Option<&StageCursor> {
+        self.cursor.as_ref()
+    }
+
+    /// Continues the stage of the current cursor (after `run_stage` set it, or after a resume)
+    /// until it relaxes, fails or runs out of time.
+    pub fn continue_stage(&mut self, observer: &mut dyn Observer) -> Result<StageReport, RunError> {
+        let k = self.cursor.as_ref().expect("a stage in progress").stage;
         let stage = &self.scene.stages[k];
         let relax = &self.scene.numerics.relaxation;
         let started = Instant::now();
-        let step0 = self.engine.step_count();
-        let t0 = self.engine.time();
-        let start = (self.loading.s1, self.loading.s3);
         let dt = self.engine.dt();
         let ramp_steps = (stage.ramp_time / dt).ceil() as u64;
         let check = relax.check_interval.max(1) as u64;
@@ -292,21 +347,25 @@ impl<'s> Run<'s> {
         let mut last_report = Instant::now();
         let mut last_steps = self.engine.step_count();
         let mut outcome = None;
-        let mut strain_history: Vec<(Real, Real)> = Vec::new();
-        // Consecutive checks at which some particle was off the membrane's cluster.
-        let mut detached_checks = 0;
 
         let total_steps = ramp_steps + if stage.relax { max_relax_steps } else { 0 };
-        for n in 1..=total_steps {
+        loop {
+            let c = self.cursor.as_mut().expect("a stage in progress");
+            if c.n >= total_steps {
+                break;
+            }
+            c.n += 1;
+            let n = c.n;
             let ramping = n <= ramp_steps;
             let f = if ramping {
                 n as Real / ramp_steps as Real
             } else {
                 1.0
             };
-            self.loading.s1 = start.0 + (target.0 - start.0) * f;
-            self.loading.s3 = start.1 + (target.1 - start.1) * f;
+            self.loading.s1 = c.start.0 + (c.target.0 - c.start.0) * f;
+            self.loading.s3 = c.start.1 + (c.target.1 - c.start.1) * f;
             self.step(k)?;
+            observer.step(self);
 
             if n % check == 0 || n == ramp_steps {
                 let m = self.measure();
@@ -321,12 +380,13 @@ impl<'s> Run<'s> {
                     break;
                 }
                 let detached = self.detached();
-                detached_checks = if detached.is_empty() {
+                let c = self.cursor.as_mut().expect("a stage in progress");
+                c.detached_checks = if detached.is_empty() {
                     0
                 } else {
-                    detached_checks + 1
+                    c.detached_checks + 1
                 };
-                if detached_checks >= DETACHED_CHECKS {
+                if c.detached_checks >= DETACHED_CHECKS {
                     outcome = Some(StageOutcome::Failed {
                         reason: format!(
                             "particle(s) {detached:?} left the packing (off the membrane since \
@@ -337,7 +397,7 @@ impl<'s> Run<'s> {
                     break;
                 }
                 if !ramping {
-                    strain_history.push((m.time, strain));
+                    c.strain_history.push((m.time, strain));
                     if m.unbalanced < relax.force_tolerance
                         && m.kinetic_ratio() < relax.kinetic_tolerance
                     {
@@ -362,15 +422,17 @@ impl<'s> Run<'s> {
                 }
             }
         }
+        let cursor = self.cursor.take().expect("a stage in progress");
         let outcome = outcome.unwrap_or_else(|| {
             if !stage.relax {
                 return StageOutcome::Relaxed;
             }
             // No equilibrium within the time limit: failed if the strain kept growing over the
             // last fifth of the relaxation, else merely not relaxed.
-            let n = strain_history.len();
+            let h = &cursor.strain_history;
+            let n = h.len();
             let growing = n >= 5 && {
-                let (a, b) = (strain_history[n - n / 5 - 1].1, strain_history[n - 1].1);
+                let (a, b) = (h[n - n / 5 - 1].1, h[n - 1].1);
                 b - a > 1e-3 * b.abs().max(1e-9)
             };
             if growing {
@@ -388,11 +450,11 @@ impl<'s> Run<'s> {
         Ok(StageReport {
             index: k,
             name: stage.name.clone(),
-            target,
+            target: cursor.target,
             outcome,
-            steps: self.engine.step_count() - step0,
+            steps: self.engine.step_count() - cursor.step0,
             wall: started.elapsed(),
-            duration: self.engine.time() - t0,
+            duration: self.engine.time() - cursor.t0,
             end,
         })
     }
