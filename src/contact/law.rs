@@ -67,7 +67,7 @@ pub struct ContactHistory {
 }
 
 /// The force of one contact and the quantities the energy ledger and the recorder need.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ContactForce {
     /// Force on the second polygon (j); the first (i) receives −force.
     pub force: Vector,

@@ -203,6 +203,25 @@ impl StepTimings {
     }
 }
 
+/// Everything an engine needs, beyond its scene (shapes, masses, configuration), to continue
+/// bit-identically: the state, the integrator's derivatives, the contacts' history and the
+/// ledger's running sums. The neighbour list is not part of it: it is rebuilt on restore, and
+/// the forces do not depend on which extra candidate pairs it holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EngineSnapshot {
+    pub step: u64,
+    pub time: Real,
+    pub initialized: bool,
+    pub position: Vec<Point>,
+    pub angle: Vec<Real>,
+    pub velocity: Vec<Vector>,
+    pub omega: Vec<Real>,
+    pub integrator: IntegratorState,
+    /// (i, j, history) of every closed contact, sorted by pair.
+    pub history: Vec<(u32, u32, ContactHistory)>,
+    pub ledger: EnergyLedger,
+}
+
 /// The packing and everything needed to advance it.
 pub struct Engine {
     pub config: EngineConfig,
@@ -307,6 +326,73 @@ impl Engine {
     /// The external loads of the last force evaluation.
     pub fn point_loads(&self) -> &[PointLoad] {
         &self.loads
+    }
+
+    /// The state needed to continue this run later (see [`EngineSnapshot`]).
+    pub fn snapshot(&self) -> EngineSnapshot {
+        let p = &self.particles;
+        EngineSnapshot {
+            step: self.step,
+            time: self.time,
+            initialized: self.initialized,
+            position: p.position.clone(),
+            angle: p.angle.clone(),
+            velocity: p.velocity.clone(),
+            omega: p.omega.clone(),
+            integrator: self.integrator.clone(),
+            history: self
+                .contacts
+                .iter()
+                .map(|c| (c.i, c.j, c.history))
+                .collect(),
+            ledger: self.ledger,
+        }
+    }
+
+    /// Continues from `snapshot`, taken from an engine with the same particles and
+    /// configuration. Fails (changing nothing) when the particle count or integrator differ.
+    pub fn restore(&mut self, snapshot: &EngineSnapshot) -> Result<(), String> {
+        let n = self.particles.len();
+        let lengths = [
+            snapshot.position.len(),
+            snapshot.angle.len(),
+            snapshot.velocity.len(),
+            snapshot.omega.len(),
+        ];
+        if lengths.iter().any(|&l| l != n) {
+            return Err(format!(
+                "the checkpoint holds {lengths:?} particle values, the scene has {n} particles"
+            ));
+        }
+        if snapshot.integrator.kind() != self.config.integrator {
+            return Err(format!(
+                "the checkpoint was taken with integrator {}, the scene uses {}",
+                snapshot.integrator.kind(),
+                self.config.integrator
+            ));
+        }
+        self.step = snapshot.step;
+        self.time = snapshot.time;
+        self.initialized = snapshot.initialized;
+        self.particles.position.clone_from(&snapshot.position);
+        self.particles.angle.clone_from(&snapshot.angle);
+        self.particles.velocity.clone_from(&snapshot.velocity);
+        self.particles.omega.clone_from(&snapshot.omega);
+        self.integrator = snapshot.integrator.clone();
+        self.contacts = snapshot
+            .history
+            .iter()
+            .map(|&(i, j, history)| Contact {
+                i,
+                j,
+                overlap: Overlap::default(),
+                force: ContactForce::default(),
+                history,
+            })
+            .collect();
+        self.ledger = snapshot.ledger;
+        self.neighbours.invalidate();
+        Ok(())
     }
 
     /// Where the wall time of the steps so far went.

@@ -8,8 +8,8 @@ pub mod particles;
 
 pub use energy::EnergyLedger;
 pub use engine::{
-    Contact, DEFAULT_STEPS_PER_PERIOD, DynamicsError, Engine, EngineConfig, LoadContext, Loading,
-    PointLoad, StepTimings, Unloaded, stable_steps_per_period,
+    Contact, DEFAULT_STEPS_PER_PERIOD, DynamicsError, Engine, EngineConfig, EngineSnapshot,
+    LoadContext, Loading, PointLoad, StepTimings, Unloaded, stable_steps_per_period,
 };
 pub use integrator::{IntegratorKind, IntegratorState};
 pub use particles::Particles;
