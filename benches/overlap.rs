@@ -370,7 +370,7 @@ fn pushed_pairs(sample: &Sample) -> Vec<Pair> {
                 Point::from(pose_i.translation.vector),
                 Point::from(pose_j.translation.vector),
             );
-            if overlap(&a, &ca, &b, &cb).is_some() {
+            if reference::overlap_reference_kernel(&a, &ca, &b, &cb).is_some() {
                 out.push(Pair { a, ca, b, cb });
             }
         }
@@ -402,7 +402,7 @@ fn near_miss_pairs(sample: &Sample) -> Vec<Pair> {
             if box_a
                 .loosened(CANDIDATE_MARGIN)
                 .intersects(&box_b.loosened(CANDIDATE_MARGIN))
-                && overlap(&a, &ca, &b, &cb).is_none()
+                && reference::overlap_reference_kernel(&a, &ca, &b, &cb).is_none()
             {
                 out.push(Pair { a, ca, b, cb });
             }
@@ -519,24 +519,45 @@ fn bench_group(c: &mut Criterion, name: &str, pairs: &[Pair]) {
 }
 
 fn bench(c: &mut Criterion) {
-    if std::env::var_os("OVERLAP_STATS").is_some() {
+    if std::env::var_os("OVERLAP_AB").is_some() {
         let sample = sample();
-        for pairs in [pushed_pairs(&sample), near_miss_pairs(&sample)] {
-            for s in &polypack::geometry::STATS {
-                s.store(0, std::sync::atomic::Ordering::Relaxed);
+        let sets = [pushed_pairs(&sample), near_miss_pairs(&sample)];
+        for (name, set) in ["pushed", "near-miss"].iter().zip(&sets) {
+            let mut tn = Vec::new();
+            let mut tr = Vec::new();
+            for _ in 0..3000 {
+                let t = std::time::Instant::now();
+                black_box(fuzz::loop_new(set));
+                tn.push(t.elapsed().as_nanos() as f64 / set.len() as f64);
+                let t = std::time::Instant::now();
+                black_box(fuzz::loop_ref(set));
+                tr.push(t.elapsed().as_nanos() as f64 / set.len() as f64);
             }
-            for p in &pairs {
-                overlap(&p.a, &p.ca, &p.b, &p.cb);
-            }
-            let v: Vec<f64> = polypack::geometry::STATS
-                .iter()
-                .map(|s| s.load(std::sync::atomic::Ordering::Relaxed) as f64 / pairs.len() as f64)
-                .collect();
+            let mut ratio: Vec<f64> = tn.iter().zip(&tr).map(|(n, r)| n / r).collect();
+            ratio.sort_by(f64::total_cmp);
+            eprintln!("{name}: ratio new/ref median {:.3}", ratio[ratio.len() / 2]);
+            tn.sort_by(f64::total_cmp);
+            tr.sort_by(f64::total_cmp);
             eprintln!(
-                "per pair: clipped edges {:.2}, (edge,line) {:.2}, divisions {:.2}, nonempty {:.2}, passed reject {:.2}, vertices {:.2}",
-                v[0], v[1], v[2], v[3], v[4], v[5]
+                "{name}: new median {:.1} min {:.1} ns | ref median {:.1} min {:.1} ns",
+                tn[tn.len() / 2],
+                tn[0],
+                tr[tr.len() / 2],
+                tr[0]
             );
         }
+        std::process::exit(0);
+    }
+    if let Some(reps) = std::env::var_os("OVERLAP_LOOP") {
+        let reps: usize = reps.to_str().unwrap().parse().unwrap();
+        let sample = sample();
+        let sets = [pushed_pairs(&sample), near_miss_pairs(&sample)];
+        let mut acc = 0.0;
+        for _ in 0..reps {
+            acc += fuzz::loop_new(&sets[0]) + fuzz::loop_ref(&sets[0]);
+            acc += fuzz::loop_new_nm(&sets[1]) + fuzz::loop_ref_nm(&sets[1]);
+        }
+        eprintln!("{acc}");
         std::process::exit(0);
     }
     if std::env::var_os("OVERLAP_FUZZ").is_some() {
@@ -641,6 +662,43 @@ pub mod fuzz {
                 }
             }
         }
+    }
+
+    #[inline(never)]
+    pub fn loop_new(pairs: &[Pair]) -> f64 {
+        pairs
+            .iter()
+            .filter_map(|p| overlap(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb))
+            .map(|o| o.delta)
+            .sum()
+    }
+    #[inline(never)]
+    pub fn loop_ref(pairs: &[Pair]) -> f64 {
+        pairs
+            .iter()
+            .filter_map(|p| {
+                reference::overlap_reference_kernel(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb)
+            })
+            .map(|o| o.delta)
+            .sum()
+    }
+    #[inline(never)]
+    pub fn loop_new_nm(pairs: &[Pair]) -> f64 {
+        pairs
+            .iter()
+            .filter_map(|p| overlap(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb))
+            .map(|o| o.area)
+            .sum()
+    }
+    #[inline(never)]
+    pub fn loop_ref_nm(pairs: &[Pair]) -> f64 {
+        pairs
+            .iter()
+            .filter_map(|p| {
+                reference::overlap_reference_kernel(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb)
+            })
+            .map(|o| o.area)
+            .sum()
     }
 
     pub fn run() {

@@ -22,15 +22,33 @@ pub enum Command {
     Sample(SampleArgs),
     /// Run a scene: drive the sample through its stress stages (Sec. III) and report each stage.
     Run(RunArgs),
+    /// Describe a recording: topics, time span, sizes, events, metadata, attachments; recovers
+    /// what a truncated file still holds.
+    Info(InfoArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// The recording (.mcap) written by `polypack run`.
+    pub path: PathBuf,
 }
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// The scene file (TOML); see scenes/README.md.
-    pub scene: PathBuf,
-    /// Directory for the results (overrides the scene's output.path).
+    /// The scene file (TOML); see scenes/README.md. With --resume it may be left out: the
+    /// recording holds its scene.
+    #[arg(required_unless_present = "resume")]
+    pub scene: Option<PathBuf>,
+    /// Directory for the results and the recording (overrides the scene's output.path).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Continue from a checkpoint of this recording into a new recording.
+    #[arg(long, value_name = "REC.mcap")]
+    pub resume: Option<PathBuf>,
+    /// With --resume: the checkpoint before this stage (its name or index, e.g. 1), or the
+    /// last one at or before this time in t0 (e.g. 1.5). Default: the last checkpoint.
+    #[arg(long, value_name = "TIME|STAGE", requires = "resume")]
+    pub at: Option<String>,
 }
 
 #[derive(Debug, Args)]

@@ -49,6 +49,14 @@
 //!
 //! [output]
 //! path = "out/biaxial"        # optional; relative paths are relative to the current directory
+//!
+//! [recording]                 # what the recording <output.path>/<file> holds, per topic:
+//! file = "run.mcap"           # "off" | "relaxed" (stage ends) | "every step" | "every N steps"
+//! particles = "every 250 steps"
+//! contacts = "relaxed"
+//! membrane = "every 250 steps"
+//! state = "every 100 steps"
+//! checkpoint = "relaxed"
 //! ```
 //!
 //! Stage kinds and the stress keys they require (MPa, compression positive, axis 1 vertical):
@@ -102,6 +110,7 @@ pub struct Scene {
     /// The stress path, in order; never empty.
     pub stages: Vec<Stage>,
     pub output: Output,
+    pub recording: Recording,
     /// The scene file's text as read, stored with every recording.
     pub source: String,
     /// Where the text came from: the file path, or `"<string>"`.
@@ -262,6 +271,85 @@ impl StageKind {
             StageKind::Lateral { sigma3 } => (sigma1_before, sigma3),
             StageKind::Stress { sigma1, sigma3 } => (sigma1, sigma3),
             StageKind::Relax => before,
+        }
+    }
+}
+
+/// How often one topic of the recording is written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TopicPolicy {
+    /// Never: the topic costs nothing.
+    Off,
+    /// At relaxed states and stage ends only.
+    Relaxed,
+    /// Every N steps (1 = every step), and at stage ends.
+    Every(u64),
+}
+
+impl TopicPolicy {
+    /// Whether step `step` is recorded by the periodic part of the policy.
+    #[inline]
+    pub fn at_step(&self, step: u64) -> bool {
+        matches!(self, TopicPolicy::Every(n) if step % n == 0)
+    }
+
+    /// Whether stage ends and relaxed states are recorded.
+    pub fn at_stage_end(&self) -> bool {
+        !matches!(self, TopicPolicy::Off)
+    }
+
+    /// The scene-file spelling.
+    pub fn spelling(&self) -> String {
+        match self {
+            TopicPolicy::Off => "off".into(),
+            TopicPolicy::Relaxed => "relaxed".into(),
+            TopicPolicy::Every(1) => "every step".into(),
+            TopicPolicy::Every(n) => format!("every {n} steps"),
+        }
+    }
+
+    /// Parses "off", "relaxed", "every step", "every N steps" (or "every N").
+    pub fn parse(text: &str) -> Option<TopicPolicy> {
+        let t = text.trim();
+        match t {
+            "off" => return Some(TopicPolicy::Off),
+            "relaxed" => return Some(TopicPolicy::Relaxed),
+            "every step" => return Some(TopicPolicy::Every(1)),
+            _ => {}
+        }
+        let rest = t.strip_prefix("every ")?;
+        let number = rest.strip_suffix(" steps").unwrap_or(rest).trim();
+        match number.parse::<u64>() {
+            Ok(n) if n >= 1 => Some(TopicPolicy::Every(n)),
+            _ => None,
+        }
+    }
+}
+
+/// What the recording holds (DESIGN.md §4): one policy per topic. Events are always recorded.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Recording {
+    /// File name of the recording inside the output directory (default "run.mcap").
+    pub file: String,
+    pub particles: TopicPolicy,
+    pub contacts: TopicPolicy,
+    pub membrane: TopicPolicy,
+    pub state: TopicPolicy,
+    /// Checkpoints: `relaxed` writes one at every stage end.
+    pub checkpoint: TopicPolicy,
+}
+
+impl Default for Recording {
+    /// Particles and membrane every 250 steps (100 frames per stage of t0 at the default dt),
+    /// the sample state every 100 steps, contacts and checkpoints at stage ends.
+    fn default() -> Self {
+        Recording {
+            file: "run.mcap".into(),
+            particles: TopicPolicy::Every(250),
+            contacts: TopicPolicy::Relaxed,
+            membrane: TopicPolicy::Every(250),
+            state: TopicPolicy::Every(100),
+            checkpoint: TopicPolicy::Relaxed,
         }
     }
 }
@@ -429,6 +517,14 @@ impl Scene {
             output: RawOutput {
                 path: self.output.path.as_ref().map(|p| p.display().to_string()),
             },
+            recording: RawRecording {
+                file: Some(self.recording.file.clone()),
+                particles: Some(self.recording.particles.spelling()),
+                contacts: Some(self.recording.contacts.spelling()),
+                membrane: Some(self.recording.membrane.spelling()),
+                state: Some(self.recording.state.spelling()),
+                checkpoint: Some(self.recording.checkpoint.spelling()),
+            },
         };
         // Every field is a number, bool, string or table: serialisation cannot fail.
         toml::to_string(&raw).expect("a resolved scene serialises to TOML")
@@ -454,6 +550,8 @@ struct RawScene<S> {
     stages: Vec<S>,
     #[serde(default)]
     output: RawOutput,
+    #[serde(default)]
+    recording: RawRecording,
 }
 
 impl RawScene<toml::Spanned<toml::Table>> {
@@ -483,6 +581,7 @@ impl RawScene<toml::Spanned<toml::Table>> {
             numerics: self.numerics,
             stages,
             output: self.output,
+            recording: self.recording,
         })
     }
 }
@@ -738,6 +837,60 @@ mod keyed {
 
 #[derive(Debug, Default, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
+struct RawRecording {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    file: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    particles: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    contacts: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    membrane: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    state: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    checkpoint: Option<String>,
+}
+
+fn validate_recording(check: &mut Checker, raw: &RawRecording) -> Recording {
+    let d = Recording::default();
+    let policy = |check: &mut Checker, key: &str, value: &Option<String>, default: TopicPolicy| {
+        match value {
+            None => default,
+            Some(text) => TopicPolicy::parse(text).unwrap_or_else(|| {
+                check.push(
+                    &format!("recording.{key}"),
+                    &format!("{text:?}"),
+                    "\"off\", \"relaxed\", \"every step\" or \"every N steps\" with N ≥ 1",
+                );
+                default
+            }),
+        }
+    };
+    let file = match &raw.file {
+        Some(f) if f.trim().is_empty() || f.contains('/') => {
+            check.push(
+                "recording.file",
+                &format!("{f:?}"),
+                "a non-empty file name (no directory)",
+            );
+            d.file.clone()
+        }
+        Some(f) => f.clone(),
+        None => d.file.clone(),
+    };
+    Recording {
+        file,
+        particles: policy(check, "particles", &raw.particles, d.particles),
+        contacts: policy(check, "contacts", &raw.contacts, d.contacts),
+        membrane: policy(check, "membrane", &raw.membrane, d.membrane),
+        state: policy(check, "state", &raw.state, d.state),
+        checkpoint: policy(check, "checkpoint", &raw.checkpoint, d.checkpoint),
+    }
+}
+
+#[derive(Debug, Default, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
 struct RawOutput {
     #[serde(skip_serializing_if = "Option::is_none")]
     path: Option<String>,
@@ -861,6 +1014,7 @@ impl RawScene<RawStage> {
         let material = validate_material(&mut check, &self.material);
         let numerics = validate_numerics(&mut check, &self.numerics);
         let stages = validate_stages(&mut check, self.stages, &self.material);
+        let recording = validate_recording(&mut check, &self.recording);
 
         let path = match self.output.path {
             Some(p) if p.is_empty() => {
@@ -886,6 +1040,7 @@ impl RawScene<RawStage> {
             numerics,
             stages,
             output: Output { path },
+            recording,
             source: source.to_string(),
             origin: origin.to_string(),
         })

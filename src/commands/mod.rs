@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use crate::cli::{Cli, Command};
 
+mod info;
 mod run;
 mod sample;
 
@@ -11,5 +12,6 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Sample(args) => sample::run(&args, cli.quiet),
         Command::Run(args) => run::run(&args, cli.quiet),
+        Command::Info(args) => info::run(&args, cli.quiet),
     }
 }

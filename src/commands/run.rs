@@ -8,16 +8,32 @@ use std::time::Duration;
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use polypack::protocol::capture::{self, RecordingObserver};
 use polypack::protocol::{Observer, Progress, Run, RunSummary, StageOutcome, StageReport};
+use polypack::record::{Recording, proto, topic};
 use polypack::scene::Scene;
 
 use crate::cli::RunArgs;
 
-struct Display {
+/// The command line's observer: progress on stderr, and the recording if there is one.
+struct Display<'r> {
     bar: Option<ProgressBar>,
+    recording: Option<&'r mut RecordingObserver>,
 }
 
-impl Observer for Display {
+impl Observer for Display<'_> {
+    fn stage_start(&mut self, run: &Run<'_>, stage: usize) {
+        if let Some(r) = self.recording.as_deref_mut() {
+            r.stage_start(run, stage);
+        }
+    }
+
+    fn step(&mut self, run: &Run<'_>) {
+        if let Some(r) = self.recording.as_deref_mut() {
+            r.step(run);
+        }
+    }
+
     fn progress(&mut self, p: &Progress<'_>) {
         if let Some(bar) = &self.bar {
             bar.set_message(format!(
@@ -35,7 +51,10 @@ impl Observer for Display {
         }
     }
 
-    fn stage_end(&mut self, _run: &Run<'_>, r: &StageReport) {
+    fn stage_end(&mut self, run: &Run<'_>, r: &StageReport) {
+        if let Some(rec) = self.recording.as_deref_mut() {
+            rec.stage_end(run, r);
+        }
         let line = format!(
             "stage {} {}: {} after {} steps ({:.1} s)",
             r.index + 1,
@@ -52,8 +71,24 @@ impl Observer for Display {
 }
 
 pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
-    let scene = Scene::from_path(&args.scene)?;
-    let out_dir: Option<PathBuf> = args.out.clone().or_else(|| scene.output.path.clone());
+    let resume = match &args.resume {
+        Some(rec) => Some(load_checkpoint(rec, args.at.as_deref())?),
+        None => None,
+    };
+    let scene = match (&args.scene, &resume) {
+        (Some(path), _) => Scene::from_path(path)?,
+        (None, Some(r)) => r.scene.clone(),
+        (None, None) => {
+            anyhow::bail!("give a scene file, or --resume REC.mcap to continue a recording")
+        }
+    };
+    let out_dir: Option<PathBuf> = args.out.clone().or_else(|| {
+        let base = scene.output.path.clone()?;
+        Some(match &resume {
+            Some(r) => base.join(format!("resumed-at-stage-{}", r.next_stage)),
+            None => base,
+        })
+    });
     if let Some(dir) = &out_dir {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
@@ -67,25 +102,159 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         bar.enable_steady_tick(Duration::from_millis(200));
         bar
     });
-    let mut display = Display { bar };
     let mut run = Run::new(&scene)?;
-    let result = run.run_all(&mut display);
-    if let Some(bar) = &display.bar {
-        bar.finish_and_clear();
-    }
-    let summary = result?;
+    let mut recording = match &out_dir {
+        Some(dir) => {
+            let path = dir.join(&scene.recording.file);
+            let mut extra = std::collections::BTreeMap::new();
+            if let Some(r) = &resume {
+                extra.insert("resumed_from".into(), r.source.clone());
+                extra.insert("resumed_at_time".into(), format!("{}", r.checkpoint.time));
+            }
+            let mut rec = RecordingObserver::create(&path, &scene, extra)
+                .with_context(|| format!("cannot start the recording {}", path.display()))?;
+            rec.start(&run);
+            Some((rec, path))
+        }
+        None => None,
+    };
+    let first = match &resume {
+        Some(r) => capture::restore_checkpoint(&mut run, &r.checkpoint)
+            .map_err(|e| anyhow::anyhow!("cannot resume from {}: {e}", r.source))?,
+        None => 0,
+    };
+    let result = {
+        let mut display = Display {
+            bar,
+            recording: recording.as_mut().map(|(r, _)| r),
+        };
+        let result = match &resume {
+            Some(_) => run.run_from(first, &mut display),
+            None => run.run_all(&mut display),
+        };
+        if let Some(bar) = &display.bar {
+            bar.finish_and_clear();
+        }
+        result
+    };
+    let summary = match result {
+        Ok(s) => s,
+        Err(err) => {
+            // Close the recording cleanly up to the failure, with the reason as its last event.
+            if let Some((mut rec, path)) = recording {
+                let stage = run.cursor().map_or(0, |c| c.stage);
+                rec.error_event(&run, stage, err.to_string());
+                match rec.finish(&run, "stopped by an error".into()) {
+                    Ok(_) => eprintln!("recording closed: {}", path.display()),
+                    Err(e) => eprintln!("recording {}: {e}", path.display()),
+                }
+            }
+            return Err(err.into());
+        }
+    };
     let table = summary_table(&scene, &summary);
     print!("{table}");
     if let Some(dir) = &out_dir {
-        let path = dir.join("summary.txt");
-        write_file(&path, &table)?;
-        let csv = stages_csv(&scene, &summary);
-        write_file(&dir.join("stages.csv"), &csv)?;
+        write_file(&dir.join("summary.txt"), &table)?;
+        write_file(&dir.join("stages.csv"), &stages_csv(&scene, &summary))?;
+    }
+    if let Some((rec, path)) = recording {
+        let outcome = summary
+            .stages
+            .last()
+            .map_or("no stage", |s| s.outcome.label());
+        let stats = rec
+            .finish(&run, format!("run ended: last stage {outcome}"))
+            .with_context(|| format!("cannot finish the recording {}", path.display()))?;
         if !quiet {
-            eprintln!("results written to {}", dir.display());
+            eprintln!(
+                "recording {}: {} messages, {:.1} MB",
+                path.display(),
+                stats.messages,
+                stats.file_bytes as f64 / 1e6
+            );
         }
     }
+    if let (Some(dir), false) = (&out_dir, quiet) {
+        eprintln!("results written to {}", dir.display());
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A checkpoint chosen from a recording, with the scene it belongs to.
+struct Resume {
+    scene: Scene,
+    checkpoint: proto::Checkpoint,
+    next_stage: usize,
+    source: String,
+}
+
+/// The checkpoint to resume from: the last one, the one before the stage `--at STAGE` (its name
+/// or index, an integer), or the last at or before `--at TIME` (a number with a decimal point).
+fn load_checkpoint(path: &Path, at: Option<&str>) -> anyhow::Result<Resume> {
+    let rec = Recording::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    if let Some(t) = rec.truncation() {
+        eprintln!("warning: {}", t);
+    }
+    let scene_text = rec
+        .attachments()
+        .iter()
+        .find(|a| a.name.ends_with(".toml"))
+        .map(|a| String::from_utf8_lossy(&a.data).into_owned())
+        .with_context(|| format!("{} holds no scene attachment", path.display()))?;
+    let origin = format!("{} (attached scene)", path.display());
+    let scene = Scene::from_toml_str(&scene_text, &origin)?;
+    let mut checkpoints = Vec::new();
+    for item in rec.messages::<proto::Checkpoint>(topic::CHECKPOINT) {
+        let (_, cp) =
+            item.with_context(|| format!("reading the checkpoints of {}", path.display()))?;
+        checkpoints.push(cp);
+    }
+    if checkpoints.is_empty() {
+        anyhow::bail!(
+            "{} holds no checkpoint (the scene's recording.checkpoint policy was \"off\", or no stage ended)",
+            path.display()
+        );
+    }
+    let chosen = match at {
+        None => checkpoints.pop(),
+        Some(text) => {
+            let stage = scene
+                .stages
+                .iter()
+                .position(|s| s.name == text)
+                .or_else(|| text.parse::<usize>().ok());
+            match (stage, text.parse::<f64>()) {
+                (Some(k), _) => checkpoints.into_iter().find(|c| c.stage as usize == k),
+                (None, Ok(t)) => checkpoints
+                    .into_iter()
+                    .filter(|c| c.time <= t + 1e-12)
+                    .last(),
+                (None, Err(_)) => anyhow::bail!(
+                    "--at {text:?} is neither a stage (name or index) nor a time; stages: {}",
+                    scene
+                        .stages
+                        .iter()
+                        .map(|s| s.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            }
+        }
+    };
+    let checkpoint = chosen.with_context(|| {
+        format!(
+            "no checkpoint of {} matches --at {}",
+            path.display(),
+            at.unwrap_or("")
+        )
+    })?;
+    Ok(Resume {
+        next_stage: checkpoint.stage as usize,
+        scene,
+        checkpoint,
+        source: path.display().to_string(),
+    })
 }
 
 fn write_file(path: &Path, text: &str) -> anyhow::Result<()> {

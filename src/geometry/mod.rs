@@ -4,7 +4,7 @@ mod overlap;
 pub mod parry_bridge;
 mod polygon;
 
-pub use overlap::{Overlap, STATS, intersection_polygon, overlap};
+pub use overlap::{Overlap, intersection_polygon, overlap};
 pub use polygon::{Aabb, ConvexPolygon, MAX_VERTICES, area_centroid};
 
 /// What can be wrong with a polygon handed to the geometry.

@@ -73,6 +73,25 @@ pub struct Overlap {
     pub branch_b: Vector,
 }
 
+impl Default for Overlap {
+    /// No overlap at the origin (a placeholder, e.g. for a contact restored from its history).
+    fn default() -> Self {
+        Overlap {
+            area: 0.0,
+            point: Point::origin(),
+            c1: Point::origin(),
+            c2: Point::origin(),
+            crossings: 0,
+            chord: 0.0,
+            tangent: Vector::y(),
+            normal: Vector::x(),
+            delta: 0.0,
+            branch_a: Vector::zeros(),
+            branch_b: Vector::zeros(),
+        }
+    }
+}
+
 /// Floor of the chord relative to √a, used only when one polygon (nearly) contains the other.
 const CHORD_FLOOR: Real = 1e-6;
 /// Distance from an edge line, relative to the coordinates' magnitude, below which a vertex
@@ -89,53 +108,49 @@ const TOUCH_AREA: Real = 1e-12;
 /// vertex of interior angle θ (SNAP_DISTANCE / sin(θ/2)) for any θ above 2·10⁻⁴ rad.
 const CULL_DISTANCE: Real = 1e4 * SNAP_DISTANCE;
 
-/// The bounding box of a polygon and the same box loosened by [`CULL_DISTANCE`].
-#[derive(Clone, Copy)]
+/// The bounding box of a polygon, the same box loosened by [`CULL_DISTANCE`], and a bound on
+/// the snap distances of its edge lines. Coordinates as `[x, y]`, which vectorizes.
 struct Bounds {
-    mins: Point,
-    maxs: Point,
-    cull_mins: Point,
-    cull_maxs: Point,
+    mins: [Real; 2],
+    maxs: [Real; 2],
+    cull_mins: [Real; 2],
+    cull_maxs: [Real; 2],
+    /// At least twice `SNAP_DISTANCE (1 + |b0|∞) |e|` for every edge e from vertex b0
+    /// (|e| ≤ |e_x| + |e_y| ≤ the box's width + height).
+    rough_snap: Real,
 }
 
 impl Bounds {
     #[inline(always)]
     fn of(points: &[Point]) -> Self {
-        let mut mins = points[0];
-        let mut maxs = points[0];
+        let mut mins = [points[0].x, points[0].y];
+        let mut maxs = mins;
         for p in &points[1..] {
-            mins.x = if p.x < mins.x { p.x } else { mins.x };
-            mins.y = if p.y < mins.y { p.y } else { mins.y };
-            maxs.x = if p.x > maxs.x { p.x } else { maxs.x };
-            maxs.y = if p.y > maxs.y { p.y } else { maxs.y };
+            let p = [p.x, p.y];
+            for k in 0..2 {
+                mins[k] = if p[k] < mins[k] { p[k] } else { mins[k] };
+                maxs[k] = if p[k] > maxs[k] { p[k] } else { maxs[k] };
+            }
         }
         // 1 + the largest coordinate magnitude bounds the `1 + |b0|∞` of every edge's snap.
-        let scale = 1.0 + (-mins.x).max(-mins.y).max(maxs.x).max(maxs.y);
-        let margin = Vector::new(CULL_DISTANCE * scale, CULL_DISTANCE * scale);
+        let scale = 1.0 + (-mins[0]).max(-mins[1]).max(maxs[0]).max(maxs[1]);
+        let margin = CULL_DISTANCE * scale;
         Bounds {
             mins,
             maxs,
-            cull_mins: mins - margin,
-            cull_maxs: maxs + margin,
+            cull_mins: [mins[0] - margin, mins[1] - margin],
+            cull_maxs: [maxs[0] + margin, maxs[1] + margin],
+            rough_snap: 2.0 * SNAP_DISTANCE * scale * ((maxs[0] - mins[0]) + (maxs[1] - mins[1])),
         }
-    }
-
-    /// Which sides of the loosened box `p` lies beyond, one bit per side.
-    #[inline(always)]
-    fn outcode(&self, p: &Point) -> u32 {
-        u32::from(p.x < self.cull_mins.x)
-            | u32::from(p.x > self.cull_maxs.x) << 1
-            | u32::from(p.y < self.cull_mins.y) << 2
-            | u32::from(p.y > self.cull_maxs.y) << 3
     }
 
     /// Whether `other`'s (tight) box lies beyond one side of this loosened box.
     #[inline(always)]
     fn excludes(&self, other: &Bounds) -> bool {
-        other.maxs.x < self.cull_mins.x
-            || other.mins.x > self.cull_maxs.x
-            || other.maxs.y < self.cull_mins.y
-            || other.mins.y > self.cull_maxs.y
+        other.maxs[0] < self.cull_mins[0]
+            || other.mins[0] > self.cull_maxs[0]
+            || other.maxs[1] < self.cull_mins[1]
+            || other.mins[1] > self.cull_maxs[1]
     }
 }
 
@@ -143,19 +158,483 @@ impl Bounds {
 /// i.e. its two ends do not lie beyond the same side of the loosened box.
 #[inline(always)]
 fn candidate_edges(sub: &[Point], clip: &Bounds) -> u32 {
-    let first = clip.outcode(&sub[0]);
-    let mut prev = first;
-    let mut mask = 0;
-    for (i, p) in sub.iter().enumerate().skip(1) {
-        let code = clip.outcode(p);
-        mask |= u32::from(prev & code == 0) << (i - 1);
-        prev = code;
+    // Bit i of beyond[s]: vertex i lies beyond side s (shifted in from the last vertex).
+    let mut beyond = [0u32; 4];
+    for p in sub.iter().rev() {
+        let sides = [
+            p.x < clip.cull_mins[0],
+            p.y < clip.cull_mins[1],
+            clip.cull_maxs[0] < p.x,
+            clip.cull_maxs[1] < p.y,
+        ];
+        for s in 0..4 {
+            beyond[s] = beyond[s] << 1 | u32::from(sides[s]);
+        }
     }
-    mask | u32::from(prev & first == 0) << (sub.len() - 1)
+    let n = sub.len();
+    let mut culled = 0;
+    for side in beyond {
+        culled |= side & (side >> 1 | side << (n - 1));
+    }
+    !culled & u32::MAX >> (32 - n)
 }
 
-/// Parameter intervals [t_in, t_out] of the edges of one polygon that lie inside the other,
-/// valid for the edges in `nonempty` (bit i for edge i).
+/// The edge line j of `clip`: its start and direction.
+#[inline(always)]
+fn edge_line(clip: &[Point], j: usize) -> (Point, Vector) {
+    let b0 = clip[j];
+    (b0, clip[if j + 1 == clip.len() { 0 } else { j + 1 }] - b0)
+}
+
+/// The snap distance (times |e|) of the line through `b0` along `e`: a vertex within round-off
+/// of an edge line is on it, so that edges two polygons share up to the last bit (the Voronoi
+/// tiling) are classified the same way from both sides.
+#[inline(always)]
+fn snap_distance(b0: &Point, e: &Vector) -> Real {
+    SNAP_DISTANCE * (1.0 + b0.x.abs().max(b0.y.abs())) * e.norm()
+}
+
+/// Where a vertex lies relative to the edge lines of the other polygon: bit j of `out` is set
+/// when it is outside line j (from vertex j to j + 1), bit j of `on` when it is on it.
+#[derive(Clone, Copy)]
+struct Side {
+    out: u32,
+    on: u32,
+}
+
+/// Classifies four vertices against every edge line of `clip`, four at a time so that the
+/// signed distances vectorize. Returns for each the lines it is outside of by more than
+/// `rough` (which bounds every line's snap distance), and whether any of them lies within
+/// `rough` of a line; if none does, these bits classify them exactly (none is on a line).
+#[inline(always)]
+fn classify4(v: &[Point; 4], clip: &[Point], rough: Real) -> ([u32; 4], bool) {
+    let xs = [v[0].x, v[1].x, v[2].x, v[3].x];
+    let ys = [v[0].y, v[1].y, v[2].y, v[3].y];
+    let mut out = [0u32; 4];
+    let mut near = [false; 4];
+    // The lines are visited from the last to the first, each shifting in its bit, so that the
+    // bit positions are constant.
+    let mut line = |b0: &Point, b1: &Point| {
+        let (ex, ey) = (b1.x - b0.x, b1.y - b0.y);
+        for k in 0..4 {
+            // cross(b1 − b0, v − b0), term by term.
+            let c = ex * (ys[k] - b0.y) - ey * (xs[k] - b0.x);
+            out[k] = out[k] << 1 | u32::from(c < -rough);
+            near[k] |= c.abs() <= rough;
+        }
+    };
+    let last = clip.len() - 1;
+    line(&clip[last], &clip[0]);
+    for w in clip.windows(2).rev() {
+        line(&w[0], &w[1]);
+    }
+    (out, near.iter().any(|&x| x))
+}
+
+/// Classifies `v` against every edge line of `clip` with the exact snap distances.
+#[cold]
+#[inline(never)]
+fn classify_exact(v: &Point, clip: &[Point]) -> Side {
+    let mut side = Side { out: 0, on: 0 };
+    for j in 0..clip.len() {
+        let (b0, e) = edge_line(clip, j);
+        let c = cross(&e, &(v - b0));
+        if c.abs() <= snap_distance(&b0, &e) {
+            side.on |= 1 << j;
+        } else if c < 0.0 {
+            side.out |= 1 << j;
+        }
+    }
+    side
+}
+
+/// Clips the edge p → q, whose ends are classified by `sp` and `sq`, against the half-planes
+/// of `clip` and returns its parameter interval inside, empty unless t_out > t_in.
+/// `sub_is_first` decides collinear same-direction edges: kept for the first polygon, dropped
+/// for the second, so that a shared segment of ∂P is counted once.
+#[inline(always)]
+fn clip_edge(
+    p: &Point,
+    q: &Point,
+    sp: Side,
+    sq: Side,
+    clip: &[Point],
+    sub_is_first: bool,
+) -> (Real, Real) {
+    const EMPTY: (Real, Real) = (1.0, 0.0);
+    if sp.out & sq.out != 0 {
+        // Both ends outside one line.
+        return EMPTY;
+    }
+    if !sub_is_first {
+        let mut collinear = sp.on & sq.on;
+        while collinear != 0 {
+            let j = collinear.trailing_zeros() as usize;
+            collinear &= collinear - 1;
+            if (q - p).dot(&edge_line(clip, j).1) > 0.0 {
+                return EMPTY;
+            }
+        }
+    }
+    // Every other line has both ends inside or on it and does not clip.
+    let (mut t_in, mut t_out): (Real, Real) = (0.0, 1.0);
+    let mut crossed = sp.out | sq.out;
+    while crossed != 0 {
+        let j = crossed.trailing_zeros() as usize;
+        crossed &= crossed - 1;
+        let (b0, e) = edge_line(clip, j);
+        let distance = |v: &Point, on: u32| {
+            if on >> j & 1 != 0 {
+                0.0
+            } else {
+                cross(&e, &(v - b0))
+            }
+        };
+        let (f0, f1) = (distance(p, sp.on), distance(q, sq.on));
+        // One end strictly outside, the other inside or on: f0 − f1 ≠ 0 and
+        // t* = f0/(f0 − f1) ∈ [0, 1].
+        let t = f0 / (f0 - f1);
+        // t is finite and never −0 (a zero f0 is the snap's +0): plain comparisons are max
+        // and min.
+        if sp.out >> j & 1 != 0 {
+            t_in = if t > t_in { t } else { t_in };
+        } else {
+            t_out = if t < t_out { t } else { t_out };
+        }
+    }
+    (t_in, t_out)
+}
+
+/// [`clip_edge`] for ends that are on no line of `clip` (outside the lines `op` and `oq`).
+#[inline(always)]
+fn clip_edge_off_lines(p: &Point, q: &Point, op: u32, oq: u32, clip: &[Point]) -> (Real, Real) {
+    if op & oq != 0 {
+        return (1.0, 0.0);
+    }
+    let (mut t_in, mut t_out): (Real, Real) = (0.0, 1.0);
+    let mut crossed = op | oq;
+    while crossed != 0 {
+        let j = crossed.trailing_zeros() as usize;
+        crossed &= crossed - 1;
+        let (b0, e) = edge_line(clip, j);
+        let (f0, f1) = (cross(&e, &(p - b0)), cross(&e, &(q - b0)));
+        let t = f0 / (f0 - f1);
+        if op >> j & 1 != 0 {
+            t_in = if t > t_in { t } else { t_in };
+        } else {
+            t_out = if t < t_out { t } else { t_out };
+        }
+    }
+    (t_in, t_out)
+}
+
+/// Clips the `len` ≤ 3 edges between the consecutive vertices `v` of `sub` (padded to four)
+/// against the half-planes of `clip`, and narrows `common` to the lines both ends of every
+/// edge are outside of.
+#[inline(always)]
+fn clip_window(
+    v: &[Point; 4],
+    len: usize,
+    clip: &[Point],
+    rough: Real,
+    sub_is_first: bool,
+    common: &mut u32,
+) -> [(Real, Real); 3] {
+    let (out, near) = classify4(v, clip, rough);
+    let mut t = [(1.0, 0.0); 3];
+    if !near {
+        for k in 0..len {
+            *common &= out[k] & out[k + 1];
+            t[k] = clip_edge_off_lines(&v[k], &v[k + 1], out[k], out[k + 1], clip);
+        }
+    } else {
+        let sides = [0, 1, 2, 3].map(|k| classify_exact(&v[k], clip));
+        for k in 0..len {
+            *common &= sides[k].out & sides[k + 1].out;
+            t[k] = clip_edge(&v[k], &v[k + 1], sides[k], sides[k + 1], clip, sub_is_first);
+        }
+    }
+    t
+}
+
+/// What clipping the edges of one polygon against the other found.
+#[derive(Clone, Copy, PartialEq)]
+enum Clipped {
+    /// Some edges have pieces inside.
+    Pieces,
+    /// No edge has a piece inside.
+    Nothing,
+    /// An edge line of the other polygon has every vertex outside.
+    Separated,
+}
+
+/// Receives the pieces of the edges of one polygon inside the other.
+trait Pieces {
+    /// Edge i of `sub` has the nonempty parameter interval [t_in, t_out] inside.
+    fn piece(&mut self, sub: &[Point], i: usize, t_in: Real, t_out: Real);
+}
+
+/// The candidate edges of one polygon (bit i: edge i) and, when they form one run of at most
+/// three edges (the common case), its first edge and length.
+#[derive(Clone, Copy)]
+struct Candidates {
+    edges: u32,
+    run: Option<(usize, usize)>,
+}
+
+impl Candidates {
+    #[inline(always)]
+    fn of(sub: &[Point], clip_bounds: &Bounds) -> Self {
+        let edges = candidate_edges(sub, clip_bounds);
+        let n = sub.len();
+        // Edges whose predecessor is not a candidate: where the runs of candidates start.
+        let starts = edges & !(edges << 1 | edges >> (n - 1));
+        let s = starts.trailing_zeros() as usize;
+        // The candidates rotated to start at edge s (u64: the shift may be 32).
+        let rotated = (u64::from(edges) >> s | u64::from(edges) << (n - s)) as u32;
+        let len = (!rotated).trailing_zeros() as usize;
+        let single = starts != 0 && starts & (starts - 1) == 0 && len <= 3;
+        Candidates {
+            edges,
+            run: if edges == 0 {
+                Some((0, 0))
+            } else if single {
+                Some((s, len))
+            } else {
+                None
+            },
+        }
+    }
+}
+
+/// The vertices i .. i + len (mod n, len ≤ 3) of `sub`, padded to four with the last.
+#[inline(always)]
+fn window(sub: &[Point], i: usize, len: usize) -> [Point; 4] {
+    let n = sub.len();
+    let wrap = |i: usize| if i >= n { i - n } else { i };
+    [
+        sub[i],
+        sub[wrap(i + 1)],
+        sub[wrap(i + 2.min(len))],
+        sub[wrap(i + len)],
+    ]
+}
+
+/// Hands the intervals `t` of the run of `len` edges from edge s of `sub` that are nonempty to
+/// `pieces`, in increasing edge order (the part past the wrap to edge 0 first).
+#[inline(always)]
+fn emit_run(
+    sub: &[Point],
+    s: usize,
+    len: usize,
+    t: &[(Real, Real); 3],
+    pieces: &mut impl Pieces,
+) -> Clipped {
+    let n = sub.len();
+    let mut found = Clipped::Nothing;
+    let mut emit = |i: usize, (t_in, t_out): (Real, Real)| {
+        if t_out > t_in {
+            pieces.piece(sub, i, t_in, t_out);
+            found = Clipped::Pieces;
+        }
+    };
+    let past = (n - s).min(len);
+    for k in past..len {
+        emit(s + k - n, t[k]);
+    }
+    for k in 0..past {
+        emit(s + k, t[k]);
+    }
+    found
+}
+
+/// Whether the edges of `sub` clipped to nothing because a line that both ends of each are
+/// outside of (`common`) has all of `sub` outside: it separates the polygons.
+#[inline(always)]
+fn separates(sub: &[Point], clip: &[Point], rough: Real, found: Clipped, common: u32) -> bool {
+    found == Clipped::Nothing
+        && common != 0
+        && surely_outside_all(sub, clip, rough, common.trailing_zeros() as usize)
+            == u32::MAX >> (32 - sub.len())
+}
+
+/// Clips the candidate edges of `sub` against the half-planes of `clip` (both
+/// counter-clockwise) and hands the nonempty parameter intervals to `pieces` in increasing edge
+/// order; every other edge is outside.
+#[inline(always)]
+fn clip_edges(
+    sub: &[Point],
+    clip: &[Point],
+    rough: Real,
+    candidates: Candidates,
+    sub_is_first: bool,
+    pieces: &mut impl Pieces,
+) -> Clipped {
+    if candidates.edges == 0 {
+        return Clipped::Nothing;
+    }
+    // The lines that both ends of every clipped edge are outside of.
+    let mut common = u32::MAX;
+    let found = if let Some((s, len)) = candidates.run {
+        let v = window(sub, s, len);
+        let t = clip_window(&v, len, clip, rough, sub_is_first, &mut common);
+        emit_run(sub, s, len, &t, pieces)
+    } else {
+        let mut found = Clipped::Nothing;
+        let mut rest = candidates.edges;
+        while rest != 0 {
+            // A run of up to three consecutive candidate edges, i0 .. i0 + len (not wrapping).
+            let i0 = rest.trailing_zeros() as usize;
+            let len = (!(rest >> i0)).trailing_zeros().min(3) as usize;
+            rest &= !(((1 << len) - 1) << i0);
+            let v = window(sub, i0, len);
+            let t = clip_window(&v, len, clip, rough, sub_is_first, &mut common);
+            for (k, &(t_in, t_out)) in t.iter().enumerate().take(len) {
+                if t_out > t_in {
+                    pieces.piece(sub, i0 + k, t_in, t_out);
+                    found = Clipped::Pieces;
+                }
+            }
+        }
+        found
+    };
+    // A line that both ends of every clipped edge are outside of empties them all, and if it
+    // has all of `sub` outside it separates the polygons (the near misses): the other polygon
+    // need not be clipped.
+    if separates(sub, clip, rough, found, common) {
+        Clipped::Separated
+    } else {
+        found
+    }
+}
+
+/// Both passes at once for the common case, one run of at most three candidate edges on each
+/// side, interleaved so that their dependency chains overlap. `None` (and nothing handed to
+/// `boundary`) when a side is not such a run or has a vertex within the rough snap of a line.
+#[inline(always)]
+fn clip_both_runs(
+    a: &[Point],
+    b: &[Point],
+    bounds_a: &Bounds,
+    bounds_b: &Bounds,
+    (ca, cb): (Candidates, Candidates),
+    boundary: &mut Boundary,
+) -> Option<(Clipped, Clipped)> {
+    let ((sa, la), (sb, lb)) = (ca.run?, cb.run?);
+    let (va, vb) = (window(a, sa, la), window(b, sb, lb));
+    let (ra, rb) = (bounds_b.rough_snap, bounds_a.rough_snap);
+    let (oa, near_a) = if la > 0 {
+        classify4(&va, b, ra)
+    } else {
+        ([0; 4], false)
+    };
+    let (ob, near_b) = if lb > 0 {
+        classify4(&vb, a, rb)
+    } else {
+        ([0; 4], false)
+    };
+    if near_a || near_b {
+        return None;
+    }
+    let (mut ta, mut tb) = ([(1.0, 0.0); 3], [(1.0, 0.0); 3]);
+    let (mut common_a, mut common_b) = (u32::MAX, u32::MAX);
+    for k in 0..3 {
+        if k < la {
+            common_a &= oa[k] & oa[k + 1];
+            ta[k] = clip_edge_off_lines(&va[k], &va[k + 1], oa[k], oa[k + 1], b);
+        }
+        if k < lb {
+            common_b &= ob[k] & ob[k + 1];
+            tb[k] = clip_edge_off_lines(&vb[k], &vb[k + 1], ob[k], ob[k + 1], a);
+        }
+    }
+    let found = |t: &[(Real, Real); 3]| {
+        if t.iter().any(|&(t_in, t_out)| t_out > t_in) {
+            Clipped::Pieces
+        } else {
+            Clipped::Nothing
+        }
+    };
+    let (found_a, found_b) = (found(&ta), found(&tb));
+    let in_b = if la > 0 && separates(a, b, ra, found_a, common_a) {
+        Clipped::Separated
+    } else {
+        found_a
+    };
+    let in_a = if lb > 0 && separates(b, a, rb, found_b, common_b) {
+        Clipped::Separated
+    } else {
+        found_b
+    };
+    if in_b != Clipped::Separated && in_a != Clipped::Separated {
+        emit_run(a, sa, la, &ta, &mut OfA(boundary));
+        emit_run(b, sb, lb, &tb, &mut OfB(boundary));
+    }
+    Some((in_b, in_a))
+}
+
+/// Bit i set: vertex i of `sub` is surely outside edge line j of `clip`.
+#[inline(always)]
+fn surely_outside_all(sub: &[Point], clip: &[Point], rough: Real, j: usize) -> u32 {
+    let (b0, e) = edge_line(clip, j);
+    let mut out = 0;
+    for (i, v) in sub.iter().enumerate() {
+        out |= u32::from(cross(&e, &(v - b0)) < -rough) << i;
+    }
+    out
+}
+
+/// The edge line of `clip` that the point `c` lies farthest outside of, if any: for a near
+/// miss, usually a separating line.
+#[inline(always)]
+fn farthest_line_outside(c: &Point, clip: &[Point]) -> Option<usize> {
+    // The largest distance d/|e| outside, compared as d²/|e|² by cross-multiplying.
+    let (mut best, mut best_d2, mut best_e2) = (None, 0.0, 1.0);
+    let mut consider = |j: usize, b0: &Point, b1: &Point| {
+        let e = b1 - b0;
+        let d = cross(&e, &(c - b0));
+        let (d2, e2) = (d * d, e.norm_squared());
+        if d < 0.0 && d2 * best_e2 > best_d2 * e2 {
+            (best, best_d2, best_e2) = (Some(j), d2, e2);
+        }
+    };
+    for (j, w) in clip.windows(2).enumerate() {
+        consider(j, &w[0], &w[1]);
+    }
+    let last = clip.len() - 1;
+    consider(last, &clip[last], &clip[0]);
+    best
+}
+
+/// Whether every vertex of `sub` is outside edge line j of `clip` by more than `rough` (so
+/// surely outside after the snap): the line separates the polygons.
+#[inline(always)]
+fn surely_separates(sub: &[Point], clip: &[Point], rough: Real, j: usize) -> bool {
+    let (b0, e) = edge_line(clip, j);
+    let mut highest = Real::NEG_INFINITY;
+    for v in sub {
+        let c = cross(&e, &(v - b0));
+        highest = if c > highest { c } else { highest };
+    }
+    highest < -rough
+}
+
+/// Whether an edge line of `clip` has every vertex of `sub` outside (after the snap).
+#[cold]
+fn separated(sub: &[Point], clip: &[Point]) -> bool {
+    let m = clip.len();
+    (0..m).any(|j| {
+        let (b0, e) = edge_line(clip, j);
+        let snap = snap_distance(&b0, &e);
+        sub.iter().all(|p| {
+            let c = cross(&e, &(p - b0));
+            let v = if c.abs() <= snap { 0.0 } else { c };
+            !(v >= 0.0)
+        })
+    })
+}
+
+/// Parameter intervals [t_in, t_out] of the edges of one polygon that lie inside the other.
 struct EdgeIntervals {
     t_in: [Real; MAX_VERTICES],
     t_out: [Real; MAX_VERTICES],
@@ -164,131 +643,9 @@ struct EdgeIntervals {
 
 impl EdgeIntervals {
     #[inline(always)]
-    fn new() -> Self {
-        EdgeIntervals {
-            t_in: [0.0; MAX_VERTICES],
-            t_out: [1.0; MAX_VERTICES],
-            nonempty: 0,
-        }
-    }
-
-    #[inline(always)]
     fn nonempty(&self, i: usize) -> bool {
         self.nonempty >> i & 1 != 0
     }
-}
-
-/// The signed distances (times |e|) of `p` and `q` from the line through `b0` along `e`, with a
-/// vertex within round-off of the line put on it: edges that two polygons share up to the last
-/// bit (the Voronoi tiling) must be classified the same way from both sides.
-#[inline(always)]
-fn snapped_distances(b0: Point, e: Vector, p: &Point, q: &Point) -> (Real, Real) {
-    let c0 = cross(&e, &(p - b0));
-    let c1 = cross(&e, &(q - b0));
-    let scale = 1.0 + b0.x.abs().max(b0.y.abs());
-    // Twice an upper bound of the snap distance, without the square root: a vertex farther than
-    // this from the line is not snapped, which is nearly every vertex.
-    let rough = 2.0 * SNAP_DISTANCE * scale * (e.x.abs() + e.y.abs());
-    if c0.abs() > rough && c1.abs() > rough {
-        return (c0, c1);
-    }
-    let snap = SNAP_DISTANCE * scale * e.norm();
-    let snapped = |c: Real| if c.abs() <= snap { 0.0 } else { c };
-    (snapped(c0), snapped(c1))
-}
-
-/// Clips the edge p → q against the half-planes of `clip` (counter-clockwise) and returns its
-/// parameter interval inside, empty unless t_out > t_in. The lines are tried from `*start` on;
-/// clipping stops as soon as the interval is empty (it can only shrink), and `*start` is left
-/// at the line that emptied it, which is then tried first on the next edge (a separating line
-/// empties every edge). `sub_is_first` decides collinear same-direction edges: kept for the
-/// first polygon, dropped for the second, so that a shared segment of ∂P is counted once.
-#[inline(always)]
-fn clip_edge(
-    p: &Point,
-    q: &Point,
-    clip: &[Point],
-    sub_is_first: bool,
-    start: &mut usize,
-) -> (Real, Real) {
-    const EMPTY: (Real, Real) = (1.0, 0.0);
-    STATS[0].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let m = clip.len();
-    let (mut t_in, mut t_out): (Real, Real) = (0.0, 1.0);
-    let mut j = *start;
-    for _ in 0..m {
-        let next = if j + 1 == m { 0 } else { j + 1 };
-        let b0 = clip[j];
-        let e = clip[next] - b0;
-        let (f0, f1) = snapped_distances(b0, e, p, q);
-        STATS[1].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        if f0 >= 0.0 {
-            if f1 >= 0.0 {
-                if f0 == 0.0 && f1 == 0.0 && !sub_is_first && (q - p).dot(&e) > 0.0 {
-                    *start = j;
-                    return EMPTY;
-                }
-                j = next;
-                continue;
-            }
-            // Leaving: f0 ≥ 0 > f1, so f0 − f1 > 0 and t* = f0/(f0 − f1) ∈ [0, 1).
-            t_out = t_out.min(f0 / (f0 - f1));
-            STATS[2].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        } else {
-            if f1 < 0.0 {
-                *start = j;
-                return EMPTY;
-            }
-            // Entering: f0 < 0 ≤ f1.
-            t_in = t_in.max(f0 / (f0 - f1));
-            STATS[2].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        }
-        if !(t_out > t_in) {
-            *start = j;
-            return EMPTY;
-        }
-        j = next;
-    }
-    (t_in, t_out)
-}
-
-/// Clips the edges of `sub` in `candidates` against the half-planes of `clip` (both
-/// counter-clockwise); every other edge is outside.
-#[inline(always)]
-fn clip_edges(sub: &[Point], clip: &[Point], candidates: u32, sub_is_first: bool) -> EdgeIntervals {
-    let mut iv = EdgeIntervals::new();
-    let n = sub.len();
-    let mut start = 0;
-    let mut rest = candidates;
-    while rest != 0 {
-        let i = rest.trailing_zeros() as usize;
-        rest &= rest - 1;
-        let q = &sub[if i + 1 == n { 0 } else { i + 1 }];
-        let (t_in, t_out) = clip_edge(&sub[i], q, clip, sub_is_first, &mut start);
-        if t_out > t_in {
-            iv.t_in[i] = t_in;
-            iv.t_out[i] = t_out;
-            iv.nonempty |= 1 << i;
-            STATS[3].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        }
-    }
-    iv
-}
-
-/// Whether an edge line of `clip` has every vertex of `sub` outside (after the snap).
-#[cold]
-fn separated(sub: &[Point], clip: &[Point]) -> bool {
-    let m = clip.len();
-    (0..m).any(|j| {
-        let b0 = clip[j];
-        let e = clip[if j + 1 == m { 0 } else { j + 1 }] - b0;
-        let snap = SNAP_DISTANCE * (1.0 + b0.x.abs().max(b0.y.abs())) * e.norm();
-        sub.iter().all(|p| {
-            let c = cross(&e, &(p - b0));
-            let v = if c.abs() <= snap { 0.0 } else { c };
-            !(v >= 0.0)
-        })
-    })
 }
 
 /// Running Green's-theorem sums over the pieces of ∂P, about a local origin.
@@ -314,10 +671,148 @@ impl BoundarySums {
         self.chain += v - u;
         self.length += (v - u).norm();
         for r in [p, q] {
-            self.mins.x = self.mins.x.min(r.x);
-            self.mins.y = self.mins.y.min(r.y);
-            self.maxs.x = self.maxs.x.max(r.x);
-            self.maxs.y = self.maxs.y.max(r.y);
+            // Plain comparisons (the coordinates are finite).
+            self.mins.x = if r.x < self.mins.x { r.x } else { self.mins.x };
+            self.mins.y = if r.y < self.mins.y { r.y } else { self.mins.y };
+            self.maxs.x = if r.x > self.maxs.x { r.x } else { self.maxs.x };
+            self.maxs.y = if r.y > self.maxs.y { r.y } else { self.maxs.y };
+        }
+    }
+}
+
+/// What the pieces of ∂P add up to: the boundary sums, N_A and the crossings of ∂A.
+struct Boundary {
+    sums: BoundarySums,
+    normal_a: Vector,
+    crossings: Crossings,
+}
+
+/// The pieces of ∂A inside B: into the boundary sums, N_A and the crossings.
+struct OfA<'s>(&'s mut Boundary);
+
+impl Pieces for OfA<'_> {
+    #[inline(always)]
+    fn piece(&mut self, a: &[Point], i: usize, t0: Real, t1: Real) {
+        let p0 = a[i];
+        let e = a[if i + 1 == a.len() { 0 } else { i + 1 }] - p0;
+        let p = p0 + e * t0;
+        let q = p0 + e * t1;
+        self.0.sums.add_piece(p, q);
+        self.0.normal_a += rot_cw(&e) * (t1 - t0);
+        self.0.crossings.piece(i, t0, t1, p, q);
+    }
+}
+
+/// The pieces of ∂B inside A: into the boundary sums.
+struct OfB<'s>(&'s mut Boundary);
+
+impl Pieces for OfB<'_> {
+    #[inline(always)]
+    fn piece(&mut self, b: &[Point], i: usize, t0: Real, t1: Real) {
+        let p0 = b[i];
+        let e = b[if i + 1 == b.len() { 0 } else { i + 1 }] - p0;
+        self.0.sums.add_piece(p0 + e * t0, p0 + e * t1);
+    }
+}
+
+impl Pieces for EdgeIntervals {
+    #[inline(always)]
+    fn piece(&mut self, _: &[Point], i: usize, t0: Real, t1: Real) {
+        self.t_in[i] = t0;
+        self.t_out[i] = t1;
+        self.nonempty |= 1 << i;
+    }
+}
+
+/// The points where ∂A, walked counter-clockwise, enters and leaves B, found while its pieces
+/// inside B stream by in increasing edge order. A piece starts at an entry unless it starts at
+/// its edge's start and the previous edge's piece ends there; likewise for exits.
+struct Crossings {
+    n: usize,
+    count: usize,
+    first_entry: Option<Point>,
+    first_exit: Option<Point>,
+    /// Edge 0's piece starts at vertex 0: whether that is an entry depends on edge n − 1.
+    pending_entry: Option<Point>,
+    /// The last piece ends at its edge's end: whether that is an exit depends on the next edge.
+    pending_exit: Option<(usize, Point)>,
+    /// The last piece's edge and whether it ends at the edge's end.
+    last: Option<(usize, bool)>,
+    /// Edge 0's piece starts at vertex 0.
+    zero_full_start: bool,
+}
+
+impl Crossings {
+    #[inline(always)]
+    fn new(n: usize) -> Self {
+        Crossings {
+            n,
+            count: 0,
+            first_entry: None,
+            first_exit: None,
+            pending_entry: None,
+            pending_exit: None,
+            last: None,
+            zero_full_start: false,
+        }
+    }
+
+    #[inline(always)]
+    fn entry(&mut self, p: Point) {
+        self.count += 1;
+        self.first_entry.get_or_insert(p);
+    }
+
+    #[inline(always)]
+    fn exit(&mut self, q: Point) {
+        self.count += 1;
+        self.first_exit.get_or_insert(q);
+    }
+
+    #[inline(always)]
+    fn piece(&mut self, i: usize, t0: Real, t1: Real, p: Point, q: Point) {
+        let full_start = !(t0 > 0.0);
+        if let Some((k, q_pending)) = self.pending_exit.take() {
+            if !(k + 1 == i && full_start) {
+                self.exit(q_pending);
+            }
+        }
+        if i == 0 {
+            self.zero_full_start = full_start;
+            if full_start {
+                self.pending_entry = Some(p);
+            } else {
+                self.entry(p);
+            }
+        } else if !(full_start && self.last == Some((i - 1, true))) {
+            self.entry(p);
+        }
+        let full_end = !(t1 < 1.0);
+        if full_end {
+            self.pending_exit = Some((i, q));
+        } else {
+            self.exit(q);
+        }
+        self.last = Some((i, full_end));
+    }
+
+    /// Settles the crossings that depend on the wrap-around from edge n − 1 to edge 0.
+    #[inline(always)]
+    fn finish(&mut self) {
+        let wraps = self.last == Some((self.n - 1, true));
+        if let Some((k, q)) = self.pending_exit.take() {
+            if !(k + 1 == self.n && self.zero_full_start) {
+                self.exit(q);
+            }
+        }
+        if let Some(p) = self.pending_entry.take() {
+            if wraps {
+                // Not an entry, and edge 0 has the lowest index: nothing to reorder.
+            } else {
+                // Edge 0's entry is the first in edge order.
+                self.count += 1;
+                self.first_entry = Some(p);
+            }
         }
     }
 }
@@ -325,8 +820,6 @@ impl BoundarySums {
 /// The overlap of the convex polygons `a` and `b`, given by their world-frame vertices
 /// (counter-clockwise) and the world positions of their centroids, or `None` when they do not
 /// overlap (including touching only). Never returns non-finite values for finite input.
-pub static STATS: [std::sync::atomic::AtomicUsize; 8] =
-    [const { std::sync::atomic::AtomicUsize::new(0) }; 8];
 pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> Option<Overlap> {
     debug_assert!(a.len() >= 3 && a.len() <= MAX_VERTICES);
     debug_assert!(b.len() >= 3 && b.len() <= MAX_VERTICES);
@@ -336,70 +829,61 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
     if bounds_b.excludes(&bounds_a) && bounds_a.excludes(&bounds_b) {
         return None;
     }
-    STATS[4].fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    STATS[5].fetch_add(
-        (a.len() + b.len()) as usize,
-        std::sync::atomic::Ordering::Relaxed,
-    );
-    let in_b = clip_edges(a, b, candidate_edges(a, &bounds_b), true);
-    let in_a = clip_edges(b, a, candidate_edges(b, &bounds_a), false);
+    // The near misses: most are separated by the edge line of B that A's centroid is farthest
+    // outside of.
+    if let Some(j) = farthest_line_outside(center_a, b) {
+        if surely_separates(a, b, bounds_b.rough_snap, j) {
+            return None;
+        }
+    }
+
+    let origin = Point::from((center_a.coords + center_b.coords) * 0.5);
+    let mut boundary = Boundary {
+        sums: BoundarySums {
+            origin,
+            twice_area: 0.0,
+            moment: Vector::zeros(),
+            mins: Point::new(Real::INFINITY, Real::INFINITY),
+            maxs: Point::new(Real::NEG_INFINITY, Real::NEG_INFINITY),
+            chain: Vector::zeros(),
+            length: 0.0,
+        },
+        normal_a: Vector::zeros(),
+        // Entry and exit points of the arcs of ∂A inside B.
+        crossings: Crossings::new(a.len()),
+    };
+    let candidates = (Candidates::of(a, &bounds_b), Candidates::of(b, &bounds_a));
+    let (in_b, in_a) = match clip_both_runs(a, b, &bounds_a, &bounds_b, candidates, &mut boundary) {
+        Some(clipped) => clipped,
+        None => {
+            let (ra, rb) = (bounds_b.rough_snap, bounds_a.rough_snap);
+            let in_b = clip_edges(a, b, ra, candidates.0, true, &mut OfA(&mut boundary));
+            if in_b == Clipped::Separated {
+                return None;
+            }
+            (
+                in_b,
+                clip_edges(b, a, rb, candidates.1, false, &mut OfB(&mut boundary)),
+            )
+        }
+    };
+    let Boundary {
+        mut sums,
+        normal_a,
+        mut crossings,
+    } = boundary;
     // A separating edge line empties every edge of the polygon it separates, so a separation
     // is possible only when one side has no piece; it must then be ruled out explicitly (a
     // piece of the other can survive by the snap alone).
-    match (in_b.nonempty != 0, in_a.nonempty != 0) {
-        (false, false) => return None,
-        (true, false) if separated(b, a) => return None,
-        (false, true) if separated(a, b) => return None,
+    match (in_b, in_a) {
+        (Clipped::Separated, _) | (_, Clipped::Separated) => return None,
+        (Clipped::Nothing, Clipped::Nothing) => return None,
+        (Clipped::Pieces, Clipped::Nothing) if separated(b, a) => return None,
+        (Clipped::Nothing, Clipped::Pieces) if separated(a, b) => return None,
         _ => {}
     }
-
-    let n = a.len();
-    let m = b.len();
-    let origin = Point::from((center_a.coords + center_b.coords) * 0.5);
-    let mut sums = BoundarySums {
-        origin,
-        twice_area: 0.0,
-        moment: Vector::zeros(),
-        mins: Point::new(Real::INFINITY, Real::INFINITY),
-        maxs: Point::new(Real::NEG_INFINITY, Real::NEG_INFINITY),
-        chain: Vector::zeros(),
-        length: 0.0,
-    };
-    let mut normal_a = Vector::zeros();
-    // Entry and exit points of the arcs of ∂A inside B.
-    let mut n_cross = 0;
-    let mut first_entry = None;
-    let mut first_exit = None;
-    let mut rest = in_b.nonempty;
-    while rest != 0 {
-        let i = rest.trailing_zeros() as usize;
-        rest &= rest - 1;
-        let p0 = a[i];
-        let e = a[if i + 1 == n { 0 } else { i + 1 }] - p0;
-        let (t0, t1) = (in_b.t_in[i], in_b.t_out[i]);
-        let p = p0 + e * t0;
-        let q = p0 + e * t1;
-        sums.add_piece(p, q);
-        normal_a += rot_cw(&e) * (t1 - t0);
-        let prev = if i == 0 { n - 1 } else { i - 1 };
-        let next = if i + 1 == n { 0 } else { i + 1 };
-        if t0 > 0.0 || !(in_b.nonempty(prev) && in_b.t_out[prev] == 1.0) {
-            n_cross += 1;
-            first_entry.get_or_insert(p);
-        }
-        if t1 < 1.0 || !(in_b.nonempty(next) && in_b.t_in[next] == 0.0) {
-            n_cross += 1;
-            first_exit.get_or_insert(q);
-        }
-    }
-    let mut rest = in_a.nonempty;
-    while rest != 0 {
-        let i = rest.trailing_zeros() as usize;
-        rest &= rest - 1;
-        let p0 = b[i];
-        let e = b[if i + 1 == m { 0 } else { i + 1 }] - p0;
-        sums.add_piece(p0 + e * in_a.t_in[i], p0 + e * in_a.t_out[i]);
-    }
+    crossings.finish();
+    let n_cross = crossings.count;
 
     if sums.chain.norm() > CLOSURE * sums.length {
         // The pieces do not close: two nearly coincident edges were classified inconsistently
@@ -436,10 +920,10 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
     };
     let tangent = rot_ccw(&normal);
 
-    let (c1, c2) = match (n_cross, first_entry, first_exit) {
+    let (c1, c2) = match (n_cross, crossings.first_entry, crossings.first_exit) {
         (2, Some(entry), Some(exit)) => (entry, exit),
         (0, _, _) => (point, point),
-        _ => extreme_crossings(a, &in_b, &tangent),
+        _ => extreme_crossings(a, b, &bounds_b, &tangent),
     };
 
     Some(Overlap {
@@ -474,8 +958,21 @@ fn closed_polygon_sums(a: &[Point], b: &[Point], sums: &mut BoundarySums) {
 
 /// The crossing points of ∂A with ∂B that lie farthest apart along `tangent` (the rare case of
 /// more than two crossings; recomputed here so that the common case stores none).
-fn extreme_crossings(a: &[Point], in_b: &EdgeIntervals, tangent: &Vector) -> (Point, Point) {
+#[cold]
+fn extreme_crossings(
+    a: &[Point],
+    b: &[Point],
+    bounds_b: &Bounds,
+    tangent: &Vector,
+) -> (Point, Point) {
     let n = a.len();
+    let mut in_b = EdgeIntervals {
+        t_in: [0.0; MAX_VERTICES],
+        t_out: [0.0; MAX_VERTICES],
+        nonempty: 0,
+    };
+    let candidates = Candidates::of(a, bounds_b);
+    clip_edges(a, b, bounds_b.rough_snap, candidates, true, &mut in_b);
     let mut lo: Option<Point> = None;
     let mut hi: Option<Point> = None;
     let mut consider = |p: Point| {

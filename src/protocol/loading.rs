@@ -73,9 +73,9 @@ impl MembraneLoading {
         self.time_in_membrane
     }
 
-    /// Forces a rebuild at the next step.
+    /// Forces a rebuild at the next step (the last membrane stays readable until then).
     pub fn invalidate(&mut self) {
-        self.membrane = None;
+        self.since_build = self.interval;
     }
 }
 

@@ -1,6 +1,7 @@
 //! Stress paths: stages that ramp the applied stress over the loading time t0 and then relax
 //! (Sec. III B), the membrane as the engine's loading, and what is measured on the way.
 
+pub mod capture;
 pub mod loading;
 pub mod measure;
 pub mod runner;

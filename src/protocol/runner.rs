@@ -281,14 +281,26 @@ impl<'s> Run<'s> {
 
     /// Runs every stage in order; stops after the first failed one.
     pub fn run_all(&mut self, observer: &mut dyn Observer) -> Result<RunSummary, RunError> {
-        let started = Instant::now();
         // One step at zero stress builds the first membrane and the initial measurement.
         self.step(0)?;
+        self.run_from(0, observer)
+    }
+
+    /// Runs the stages from `first` on (after a resume from the checkpoint before it).
+    pub fn run_from(
+        &mut self,
+        first: usize,
+        observer: &mut dyn Observer,
+    ) -> Result<RunSummary, RunError> {
+        let started = Instant::now();
         let initial = self.measure();
         let mut stages = Vec::new();
         let targets = self.scene.stage_targets();
-        for k in 0..self.scene.stages.len() {
+        for k in first..self.scene.stages.len() {
             let report = self.run_stage(k, targets[k], observer)?;
+            // The membrane is rebuilt at the first step of every stage, so that a checkpoint
+            // taken at a stage end needs no membrane to continue bit-identically.
+            self.loading.invalidate();
             observer.stage_end(self, &report);
             let failed = matches!(report.outcome, StageOutcome::Failed { .. });
             stages.push(report);

@@ -1,0 +1,557 @@
+//! From a running scene to recorded frames (DESIGN.md §4), and back from a checkpoint.
+//!
+//! The engine never sees this: a [`Recording`] observer reads the run after each step and hands
+//! owned protobuf messages to the recorder's thread. A topic whose policy is `off` costs one
+//! branch per step.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use crate::contact::law::ContactHistory;
+use crate::dynamics::{EngineSnapshot, IntegratorState};
+use crate::math::{Point, Real, Vector};
+use crate::membrane::SegmentKind;
+use crate::record::proto;
+use crate::record::{
+    Frame, RecordError, Recorder, RecordingInfo, RecordingStats, WriterOptions, topic,
+};
+use crate::scene::{Recording as Policy, Scene};
+
+use super::runner::{Measurement, Observer, Run, StageOutcome, StageReport};
+
+/// The static sample: shapes in their body frames, masses, initial poses.
+pub fn sample_frame(run: &Run<'_>) -> proto::Sample {
+    let p = &run.engine.particles;
+    let mut m = proto::Sample {
+        nx: run.scene.sample.nx,
+        ny: run.scene.sample.ny,
+        seed: run.scene.sample.seed,
+        k_n_mpa: run.scene.material.k_n_mpa,
+        lambda: run.scene.material.lambda,
+        ..Default::default()
+    };
+    m.vertex_offset.push(0);
+    for k in 0..p.len() {
+        for v in p.shape[k].vertices() {
+            m.vertex_x.push(v.x);
+            m.vertex_y.push(v.y);
+        }
+        m.vertex_offset.push(m.vertex_x.len() as u32);
+        m.mass.push(p.mass[k]);
+        m.inertia.push(p.inertia[k]);
+        m.x.push(p.position[k].x);
+        m.y.push(p.position[k].y);
+        m.angle.push(p.angle[k]);
+        if p.is_fixed(k) {
+            m.fixed.push(k as u32);
+        }
+    }
+    m
+}
+
+/// Every particle's state.
+pub fn particles_frame(run: &Run<'_>) -> proto::Particles {
+    let e = &run.engine;
+    let p = &e.particles;
+    proto::Particles {
+        step: e.step_count(),
+        time: e.time(),
+        x: p.position.iter().map(|q| q.x).collect(),
+        y: p.position.iter().map(|q| q.y).collect(),
+        angle: p.angle.clone(),
+        vx: p.velocity.iter().map(|v| v.x).collect(),
+        vy: p.velocity.iter().map(|v| v.y).collect(),
+        omega: p.omega.clone(),
+    }
+}
+
+/// Every closed contact.
+pub fn contacts_frame(run: &Run<'_>) -> proto::Contacts {
+    let e = &run.engine;
+    let cs = e.contacts();
+    let mut m = proto::Contacts {
+        step: e.step_count(),
+        time: e.time(),
+        ..Default::default()
+    };
+    for c in cs {
+        let o = &c.overlap;
+        m.i.push(c.i);
+        m.j.push(c.j);
+        m.px.push(o.point.x);
+        m.py.push(o.point.y);
+        m.nx.push(o.normal.x);
+        m.ny.push(o.normal.y);
+        m.area.push(o.area);
+        m.delta.push(o.delta);
+        m.xi.push(c.history.xi);
+        m.r#fn.push(c.force.normal);
+        m.ft.push(c.force.tangential);
+        m.c1x.push(o.c1.x);
+        m.c1y.push(o.c1.y);
+        m.c2x.push(o.c2.x);
+        m.c2y.push(o.c2.y);
+        m.sliding.push(c.force.sliding);
+    }
+    m
+}
+
+/// The membrane as it acts now (vertices carried by their particles since the last build).
+pub fn membrane_frame(run: &Run<'_>) -> Option<proto::Membrane> {
+    let mem = run.loading.membrane()?;
+    let e = &run.engine;
+    let pts = run.loading.points();
+    let mut m = proto::Membrane {
+        step: e.step_count(),
+        time: e.time(),
+        ..Default::default()
+    };
+    let n = pts.len();
+    let (s1, s3) = (run.loading.s1, run.loading.s3);
+    for (a, seg) in mem.segments().iter().enumerate() {
+        let c = mem.vertex(a);
+        m.x.push(pts[a].x);
+        m.y.push(pts[a].y);
+        m.particle.push(c.particle);
+        m.body_x.push(c.body.x);
+        m.body_y.push(c.body.y);
+        let (kind, start, end) = match seg.kind {
+            SegmentKind::A { particle } => (proto::SegmentKind::A, particle, particle),
+            SegmentKind::B {
+                start_particle,
+                end_particle,
+            } => (proto::SegmentKind::B, start_particle, end_particle),
+        };
+        m.kind.push(kind as i32);
+        m.start_particle.push(start);
+        m.end_particle.push(end);
+        let d = pts[(a + 1) % n] - pts[a];
+        // −Σ·N_out with N_out = rot_cw(d) = (d.y, −d.x).
+        m.fx.push(-s3 * d.y);
+        m.fy.push(s1 * d.x);
+    }
+    Some(m)
+}
+
+/// The sample-level measurements.
+pub fn state_frame(run: &Run<'_>, m: &Measurement, relaxed: bool) -> proto::SampleState {
+    let (stage, stage_name) = match run.cursor() {
+        Some(c) => (c.stage as u32, run.scene.stages[c.stage].name.clone()),
+        None => (0, String::new()),
+    };
+    let l = &m.ledger;
+    proto::SampleState {
+        step: m.step,
+        time: m.time,
+        stage,
+        stage_name,
+        sigma1: m.applied.0,
+        sigma3: m.applied.1,
+        love_xx: m.love[(0, 0)],
+        love_yy: m.love[(1, 1)],
+        love_xy: m.love[(0, 1)],
+        love_yx: m.love[(1, 0)],
+        gxx: m.gradient[(0, 0)],
+        gxy: m.gradient[(0, 1)],
+        gyx: m.gradient[(1, 0)],
+        gyy: m.gradient[(1, 1)],
+        width: m.extents.0,
+        height: m.extents.1,
+        area: m.area,
+        coordination: m.coordination,
+        contacts: m.contacts as u32,
+        void_ratio: m.void_ratio,
+        unbalanced: m.unbalanced,
+        kinetic_translation: l.kinetic_translation,
+        kinetic_rotation: l.kinetic_rotation,
+        elastic_normal: l.elastic_normal,
+        elastic_tangential: l.elastic_tangential,
+        dissipated_viscous: l.dissipated_viscous,
+        dissipated_sliding: l.dissipated_sliding,
+        external_work: l.external_work,
+        relaxed,
+    }
+}
+
+/// An event at the run's current step and time.
+pub fn event(run: &Run<'_>, kind: proto::EventKind, stage: usize, message: String) -> proto::Event {
+    proto::Event {
+        step: run.engine.step_count(),
+        time: run.engine.time(),
+        kind: kind as i32,
+        stage: stage as u32,
+        stage_name: run
+            .scene
+            .stages
+            .get(stage)
+            .map(|s| s.name.clone())
+            .unwrap_or_default(),
+        message,
+    }
+}
+
+/// Everything needed to continue from here (taken at a stage end, where the runner has just
+/// made the membrane rebuild at the next step, so the membrane need not be stored).
+pub fn checkpoint_frame(run: &Run<'_>, next_stage: usize) -> proto::Checkpoint {
+    let snap = run.engine.snapshot();
+    let mut cp = proto::Checkpoint {
+        step: snap.step,
+        time: snap.time,
+        particles: Some(particles_frame(run)),
+        integrator: snap.integrator.kind().name().to_string(),
+        stage: next_stage as u32,
+        stage_step: 0,
+        stage_start_sigma1: run.loading.s1,
+        stage_start_sigma3: run.loading.s3,
+        sigma1: run.loading.s1,
+        sigma3: run.loading.s3,
+        ledger_initial: snap.ledger.initial,
+        initialized: snap.initialized,
+        ..Default::default()
+    };
+    match &snap.integrator {
+        IntegratorState::Gear5 { lin, ang, .. } => {
+            for d in lin {
+                cp.lin_x.extend(d.iter().map(|v| v.x));
+                cp.lin_y.extend(d.iter().map(|v| v.y));
+            }
+            for d in ang {
+                cp.ang.extend_from_slice(d);
+            }
+        }
+        IntegratorState::Verlet { lin, ang, .. } => {
+            cp.lin_x.extend(lin.iter().map(|v| v.x));
+            cp.lin_y.extend(lin.iter().map(|v| v.y));
+            cp.ang.extend_from_slice(ang);
+        }
+    }
+    for (i, j, h) in &snap.history {
+        cp.contact_i.push(*i);
+        cp.contact_j.push(*j);
+        cp.contact_xi.push(h.xi);
+        cp.contact_vt.push(h.vt);
+    }
+    let l = &snap.ledger;
+    cp.ledger = Some(proto::SampleState {
+        kinetic_translation: l.kinetic_translation,
+        kinetic_rotation: l.kinetic_rotation,
+        elastic_normal: l.elastic_normal,
+        elastic_tangential: l.elastic_tangential,
+        dissipated_viscous: l.dissipated_viscous,
+        dissipated_sliding: l.dissipated_sliding,
+        external_work: l.external_work,
+        ..Default::default()
+    });
+    cp
+}
+
+/// Puts `run` (made fresh from the same scene) in the state of checkpoint `cp`; returns the
+/// index of the stage to run next.
+pub fn restore_checkpoint(run: &mut Run<'_>, cp: &proto::Checkpoint) -> Result<usize, String> {
+    let n = run.engine.particles.len();
+    let p = cp
+        .particles
+        .as_ref()
+        .ok_or("the checkpoint has no particle states")?;
+    let kind: crate::dynamics::IntegratorKind = cp.integrator.parse()?;
+    let split = |xs: &[Real], ys: &[Real], parts: usize| -> Result<Vec<Vec<Vector>>, String> {
+        if xs.len() != parts * n || ys.len() != parts * n {
+            return Err(format!(
+                "the checkpoint's integrator state has {} values, {} expected",
+                xs.len(),
+                parts * n
+            ));
+        }
+        Ok((0..parts)
+            .map(|d| {
+                (0..n)
+                    .map(|k| Vector::new(xs[d * n + k], ys[d * n + k]))
+                    .collect()
+            })
+            .collect())
+    };
+    let chunks = |xs: &[Real], parts: usize| -> Result<Vec<Vec<Real>>, String> {
+        if xs.len() != parts * n {
+            return Err(format!(
+                "the checkpoint's angular state has {} values, {} expected",
+                xs.len(),
+                parts * n
+            ));
+        }
+        Ok((0..parts)
+            .map(|d| xs[d * n..(d + 1) * n].to_vec())
+            .collect())
+    };
+    let integrator = match kind {
+        crate::dynamics::IntegratorKind::Gear5 => {
+            let lin = split(&cp.lin_x, &cp.lin_y, 4)?;
+            let ang = chunks(&cp.ang, 4)?;
+            IntegratorState::Gear5 {
+                lin: [
+                    lin[0].clone(),
+                    lin[1].clone(),
+                    lin[2].clone(),
+                    lin[3].clone(),
+                ],
+                ang: [
+                    ang[0].clone(),
+                    ang[1].clone(),
+                    ang[2].clone(),
+                    ang[3].clone(),
+                ],
+                lin_pred: vec![Vector::zeros(); n],
+                ang_pred: vec![0.0; n],
+            }
+        }
+        crate::dynamics::IntegratorKind::Verlet => IntegratorState::Verlet {
+            lin: split(&cp.lin_x, &cp.lin_y, 1)?.remove(0),
+            ang: chunks(&cp.ang, 1)?.remove(0),
+            v0: vec![Vector::zeros(); n],
+            w0: vec![0.0; n],
+        },
+    };
+    let l = cp.ledger.clone().unwrap_or_default();
+    let snapshot = EngineSnapshot {
+        step: cp.step,
+        time: cp.time,
+        initialized: cp.initialized,
+        position: p
+            .x
+            .iter()
+            .zip(&p.y)
+            .map(|(x, y)| Point::new(*x, *y))
+            .collect(),
+        angle: p.angle.clone(),
+        velocity: p
+            .vx
+            .iter()
+            .zip(&p.vy)
+            .map(|(x, y)| Vector::new(*x, *y))
+            .collect(),
+        omega: p.omega.clone(),
+        integrator,
+        history: cp
+            .contact_i
+            .iter()
+            .zip(&cp.contact_j)
+            .zip(cp.contact_xi.iter().zip(&cp.contact_vt))
+            .map(|((i, j), (xi, vt))| (*i, *j, ContactHistory { xi: *xi, vt: *vt }))
+            .collect(),
+        ledger: crate::dynamics::EnergyLedger {
+            kinetic_translation: l.kinetic_translation,
+            kinetic_rotation: l.kinetic_rotation,
+            elastic_normal: l.elastic_normal,
+            elastic_tangential: l.elastic_tangential,
+            dissipated_viscous: l.dissipated_viscous,
+            dissipated_sliding: l.dissipated_sliding,
+            external_work: l.external_work,
+            initial: cp.ledger_initial,
+        },
+    };
+    run.engine.restore(&snapshot)?;
+    run.loading.s1 = cp.sigma1;
+    run.loading.s3 = cp.sigma3;
+    run.loading.invalidate();
+    Ok(cp.stage as usize)
+}
+
+/// Writes a run into an MCAP recording according to the scene's per-topic policy.
+pub struct RecordingObserver {
+    recorder: Option<Recorder>,
+    policy: Policy,
+    error: Option<RecordError>,
+}
+
+impl RecordingObserver {
+    /// Creates the recording file (header, metadata, scene attachment) before the run starts.
+    pub fn create(
+        path: &Path,
+        scene: &Scene,
+        extra: BTreeMap<String, String>,
+    ) -> Result<Self, RecordError> {
+        let info = RecordingInfo {
+            scene_name: Path::new(&scene.origin)
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "scene.toml".into()),
+            scene_toml: scene.source.clone(),
+            resolved_config: scene.resolved_toml(),
+            seed: scene.sample.seed,
+            extra,
+        };
+        let recorder = Recorder::create(path, &info, WriterOptions::default())?;
+        Ok(RecordingObserver {
+            recorder: Some(recorder),
+            policy: scene.recording.clone(),
+            error: None,
+        })
+    }
+
+    fn log(&mut self, topic: &'static str, time: Real, frame: Frame) {
+        if self.error.is_some() {
+            return;
+        }
+        if let Some(r) = self.recorder.as_mut()
+            && let Err(e) = r.log(topic, time, frame)
+        {
+            self.error = Some(e);
+        }
+    }
+
+    /// The first write error, if one happened (the run goes on; the caller decides).
+    pub fn error(&self) -> Option<&RecordError> {
+        self.error.as_ref()
+    }
+
+    /// Logs the static sample and the run-start event.
+    pub fn start(&mut self, run: &Run<'_>) {
+        let t = run.engine.time();
+        self.log(topic::SAMPLE, t, Frame::Sample(sample_frame(run)));
+        // The file name only: the same scene run from another directory records the same.
+        let name = Path::new(&run.scene.origin).file_name().map_or_else(
+            || run.scene.origin.clone(),
+            |f| f.to_string_lossy().into_owned(),
+        );
+        let msg = format!("scene {name}");
+        self.log(
+            topic::EVENTS,
+            t,
+            Frame::Event(event(run, proto::EventKind::RunStart, 0, msg)),
+        );
+    }
+
+    /// Logs an error event (the run stopped on numerical trouble).
+    pub fn error_event(&mut self, run: &Run<'_>, stage: usize, message: String) {
+        let t = run.engine.time();
+        self.log(
+            topic::EVENTS,
+            t,
+            Frame::Event(event(run, proto::EventKind::Error, stage, message)),
+        );
+    }
+
+    /// Logs the run-end event and closes the file cleanly.
+    pub fn finish(mut self, run: &Run<'_>, message: String) -> Result<RecordingStats, RecordError> {
+        let t = run.engine.time();
+        let stage = run.scene.stages.len().saturating_sub(1);
+        self.log(
+            topic::EVENTS,
+            t,
+            Frame::Event(event(run, proto::EventKind::RunEnd, stage, message)),
+        );
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        self.recorder.take().expect("finished once").finish()
+    }
+
+    fn frames_at(&mut self, run: &Run<'_>, particles: bool, contacts: bool, membrane: bool) {
+        let t = run.engine.time();
+        if particles {
+            self.log(topic::PARTICLES, t, Frame::Particles(particles_frame(run)));
+        }
+        if contacts {
+            self.log(topic::CONTACTS, t, Frame::Contacts(contacts_frame(run)));
+        }
+        if membrane && let Some(m) = membrane_frame(run) {
+            self.log(topic::MEMBRANE, t, Frame::Membrane(m));
+        }
+    }
+}
+
+impl Observer for RecordingObserver {
+    fn stage_start(&mut self, run: &Run<'_>, stage: usize) {
+        let msg = format!(
+            "target σ1/k_n = {:.6e}, σ3/k_n = {:.6e}",
+            run.cursor().map_or(0.0, |c| c.target.0),
+            run.cursor().map_or(0.0, |c| c.target.1)
+        );
+        let t = run.engine.time();
+        self.log(
+            topic::EVENTS,
+            t,
+            Frame::Event(event(run, proto::EventKind::StageStart, stage, msg)),
+        );
+    }
+
+    fn step(&mut self, run: &Run<'_>) {
+        let n = run.engine.step_count();
+        let (pp, pc, pm, ps) = (
+            self.policy.particles.at_step(n),
+            self.policy.contacts.at_step(n),
+            self.policy.membrane.at_step(n),
+            self.policy.state.at_step(n),
+        );
+        if pp || pc || pm {
+            self.frames_at(run, pp, pc, pm);
+        }
+        if ps {
+            let m = run.measure();
+            self.log(
+                topic::STATE,
+                m.time,
+                Frame::State(state_frame(run, &m, false)),
+            );
+        }
+    }
+
+    fn stage_end(&mut self, run: &Run<'_>, r: &StageReport) {
+        let (pp, pc, pm, ps, pk) = (
+            self.policy.particles.at_stage_end(),
+            self.policy.contacts.at_stage_end(),
+            self.policy.membrane.at_stage_end(),
+            self.policy.state.at_stage_end(),
+            self.policy.checkpoint.at_stage_end(),
+        );
+        self.frames_at(run, pp, pc, pm);
+        let relaxed = r.outcome == StageOutcome::Relaxed;
+        if ps {
+            self.log(
+                topic::STATE,
+                r.end.time,
+                Frame::State(state_frame_at_end(run, r, relaxed)),
+            );
+        }
+        let (kind, msg) = match &r.outcome {
+            StageOutcome::Relaxed => (proto::EventKind::Relaxed, "relaxed".to_string()),
+            StageOutcome::NotRelaxed => (
+                proto::EventKind::NotRelaxed,
+                "no equilibrium within the time limit".to_string(),
+            ),
+            StageOutcome::Failed { reason } => (proto::EventKind::Failed, reason.clone()),
+        };
+        self.log(
+            topic::EVENTS,
+            r.end.time,
+            Frame::Event(event(run, kind, r.index, msg)),
+        );
+        if pk && relaxed {
+            let cp = checkpoint_frame(run, r.index + 1);
+            self.log(
+                topic::CHECKPOINT,
+                r.end.time,
+                Frame::Checkpoint(Box::new(cp)),
+            );
+            let msg = format!("checkpoint before stage {}", r.index + 1);
+            self.log(
+                topic::EVENTS,
+                r.end.time,
+                Frame::Event(event(run, proto::EventKind::Checkpoint, r.index, msg)),
+            );
+        }
+        if self.error.is_none()
+            && let Some(rec) = self.recorder.as_mut()
+            && let Err(e) = rec.end_chunk()
+        {
+            self.error = Some(e);
+        }
+    }
+}
+
+/// The end state of a stage, labelled with that stage (the cursor is gone by then).
+fn state_frame_at_end(run: &Run<'_>, r: &StageReport, relaxed: bool) -> proto::SampleState {
+    let mut s = state_frame(run, &r.end, relaxed);
+    s.stage = r.index as u32;
+    s.stage_name = r.name.clone();
+    s
+}
