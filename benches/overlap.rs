@@ -521,8 +521,20 @@ fn bench_group(c: &mut Criterion, name: &str, pairs: &[Pair]) {
 fn bench(c: &mut Criterion) {
     if std::env::var_os("OVERLAP_AB").is_some() {
         let sample = sample();
-        let sets = [pushed_pairs(&sample), near_miss_pairs(&sample)];
-        for (name, set) in ["pushed", "near-miss"].iter().zip(&sets) {
+        let mut sets = vec![pushed_pairs(&sample), near_miss_pairs(&sample)];
+        let same: Vec<Pair> = (0..262)
+            .map(|_| {
+                let p = &sets[0][17];
+                Pair {
+                    a: p.a.clone(),
+                    ca: p.ca,
+                    b: p.b.clone(),
+                    cb: p.cb,
+                }
+            })
+            .collect();
+        sets.push(same);
+        for (name, set) in ["pushed", "near-miss", "one-pair"].iter().zip(&sets) {
             let mut tn = Vec::new();
             let mut tr = Vec::new();
             for _ in 0..3000 {

@@ -22,6 +22,10 @@ struct Display<'r> {
 }
 
 impl Observer for Display<'_> {
+    fn halt(&self) -> Option<String> {
+        self.recording.as_deref().and_then(|r| r.halt())
+    }
+
     fn stage_start(&mut self, run: &Run<'_>, stage: usize) {
         if let Some(r) = self.recording.as_deref_mut() {
             r.stage_start(run, stage);

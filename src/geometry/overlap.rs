@@ -5,11 +5,23 @@
 //! # Method
 //! The boundary of the overlap polygon P = A ∩ B is the part of ∂A inside B plus the part of ∂B
 //! inside A. Each edge of one polygon is clipped against the half-planes of the other
-//! (Cyrus–Beck, every edge clipped against one line at a time, reusing the line's signed
-//! distances to the vertices), and the pieces that survive are summed with Green's theorem into
-//! the area and first moment of P. No polygon is constructed, nothing is allocated, and the cost
-//! is 2·n·m signed distances for polygons of n and m vertices, with an early exit on the first
-//! separating edge line.
+//! (Cyrus–Beck: its parameter interval inside is [max t_in, min t_out] over the lines its ends
+//! are on opposite sides of, with t = f0/(f0 − f1) from the signed distances of its ends, and
+//! empty when both ends are outside one line), and the pieces that survive are summed with
+//! Green's theorem into the area and first moment of P. No polygon is constructed and nothing
+//! is allocated.
+//!
+//! Only the edges that can meet the other polygon are clipped: an edge whose two ends lie beyond
+//! the same side of the other's bounding box, loosened by 10⁴ snap distances, is outside it (so
+//! the snap rule below cannot reach it), and two polygons whose boxes are apart have no pieces
+//! at all. In a contact between neighbours that leaves the two or three edges on either side of
+//! the contact. Their ends, usually one run of up to four consecutive vertices, are classified
+//! against every edge line of the other polygon together, which vectorizes, and the two
+//! polygons' runs are clipped side by side so that their dependency chains overlap; each t is
+//! computed only for the lines an edge actually crosses. A near miss is usually settled before
+//! any of this by the edge line of B that A's centroid is farthest outside of: if every vertex
+//! of A is outside it, it separates the polygons. The result is the same, to the last bit, as
+//! clipping every edge against every line.
 //!
 //! The contact frame comes from the same pieces. The integral of the outward normal of A over
 //! ∂A ∩ B, `N_A = Σ rot_cw(piece)`, equals rot_cw(C2 − C1) when the boundaries cross twice
@@ -133,7 +145,8 @@ impl Bounds {
             }
         }
         // 1 + the largest coordinate magnitude bounds the `1 + |b0|∞` of every edge's snap.
-        let scale = 1.0 + (-mins[0]).max(-mins[1]).max(maxs[0]).max(maxs[1]);
+        let max = |x: Real, y: Real| if x > y { x } else { y };
+        let scale = 1.0 + max(max(-mins[0], -mins[1]), max(maxs[0], maxs[1]));
         let margin = CULL_DISTANCE * scale;
         Bounds {
             mins,
@@ -655,9 +668,12 @@ struct BoundarySums {
     moment: Vector,
     mins: Point,
     maxs: Point,
-    /// Σ (q − p) and Σ |q − p| over the pieces: a closed boundary sums to zero.
+    /// Σ (q − p) over the pieces: a closed boundary sums to zero.
     chain: Vector,
-    length: Real,
+    /// Bounds on Σ |q − p| from the max and the sum of the coordinates' magnitudes, without
+    /// square roots: the closure test needs Σ |q − p| itself only when it falls between.
+    length_lo: Real,
+    length_hi: Real,
 }
 
 impl BoundarySums {
@@ -668,8 +684,11 @@ impl BoundarySums {
         let w = cross(&u, &v);
         self.twice_area += w;
         self.moment += (u + v) * w;
-        self.chain += v - u;
-        self.length += (v - u).norm();
+        let d = v - u;
+        self.chain += d;
+        let (x, y) = (d.x.abs(), d.y.abs());
+        self.length_lo += if x > y { x } else { y };
+        self.length_hi += x + y;
         for r in [p, q] {
             // Plain comparisons (the coordinates are finite).
             self.mins.x = if r.x < self.mins.x { r.x } else { self.mins.x };
@@ -846,7 +865,8 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
             mins: Point::new(Real::INFINITY, Real::INFINITY),
             maxs: Point::new(Real::NEG_INFINITY, Real::NEG_INFINITY),
             chain: Vector::zeros(),
-            length: 0.0,
+            length_lo: 0.0,
+            length_hi: 0.0,
         },
         normal_a: Vector::zeros(),
         // Entry and exit points of the arcs of ∂A inside B.
@@ -885,7 +905,17 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
     crossings.finish();
     let n_cross = crossings.count;
 
-    if sums.chain.norm() > CLOSURE * sums.length {
+    // The closure test `|Σ (q − p)| > CLOSURE Σ |q − p|`, decided from the bounds on the
+    // length when they suffice (the margins absorb their round-off and underflow).
+    let chain = sums.chain.norm();
+    let open = if chain <= CLOSURE * sums.length_lo * (1.0 - 1e-9) && sums.length_lo > 1e-140 {
+        false
+    } else if chain > CLOSURE * sums.length_hi * (1.0 + 1e-9) {
+        true
+    } else {
+        chain > CLOSURE * piece_length(a, b, &bounds_a, &bounds_b, origin)
+    };
+    if open {
         // The pieces do not close: two nearly coincident edges were classified inconsistently
         // beyond what the snap absorbs. The clipped polygon is closed by construction.
         closed_polygon_sums(a, b, &mut sums);
@@ -941,6 +971,38 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
     })
 }
 
+/// Σ |q − p| over the pieces p → q of ∂P, in the order of the boundary sums, about `origin`.
+#[cold]
+#[inline(never)]
+fn piece_length(
+    a: &[Point],
+    b: &[Point],
+    bounds_a: &Bounds,
+    bounds_b: &Bounds,
+    origin: Point,
+) -> Real {
+    struct Lengths {
+        origin: Point,
+        length: Real,
+    }
+    impl Pieces for Lengths {
+        fn piece(&mut self, sub: &[Point], i: usize, t0: Real, t1: Real) {
+            let p0 = sub[i];
+            let e = sub[if i + 1 == sub.len() { 0 } else { i + 1 }] - p0;
+            let (u, v) = (p0 + e * t0 - self.origin, p0 + e * t1 - self.origin);
+            self.length += (v - u).norm();
+        }
+    }
+    let mut lengths = Lengths {
+        origin,
+        length: 0.0,
+    };
+    let (ca, cb) = (Candidates::of(a, bounds_b), Candidates::of(b, bounds_a));
+    clip_edges(a, b, bounds_b.rough_snap, ca, true, &mut lengths);
+    clip_edges(b, a, bounds_a.rough_snap, cb, false, &mut lengths);
+    lengths.length
+}
+
 /// Replaces the boundary sums by those of the Sutherland–Hodgman polygon A ∩ B.
 #[cold]
 fn closed_polygon_sums(a: &[Point], b: &[Point], sums: &mut BoundarySums) {
@@ -949,7 +1011,8 @@ fn closed_polygon_sums(a: &[Point], b: &[Point], sums: &mut BoundarySums) {
     sums.mins = Point::new(Real::INFINITY, Real::INFINITY);
     sums.maxs = Point::new(Real::NEG_INFINITY, Real::NEG_INFINITY);
     sums.chain = Vector::zeros();
-    sums.length = 0.0;
+    sums.length_lo = 0.0;
+    sums.length_hi = 0.0;
     let poly = intersection_polygon(a, b);
     for k in 0..poly.len() {
         sums.add_piece(poly[k], poly[(k + 1) % poly.len()]);

@@ -460,6 +460,12 @@ impl RecordingObserver {
 }
 
 impl Observer for RecordingObserver {
+    fn halt(&self) -> Option<String> {
+        self.error
+            .as_ref()
+            .map(|e| format!("the recording cannot be written: {e}"))
+    }
+
     fn stage_start(&mut self, run: &Run<'_>, stage: usize) {
         let msg = format!(
             "target σ1/k_n = {:.6e}, σ3/k_n = {:.6e}",

@@ -122,6 +122,11 @@ pub trait Observer {
     fn progress(&mut self, _p: &Progress<'_>) {}
     /// A stage ended (the run's state is the stage's end state).
     fn stage_end(&mut self, _run: &Run<'_>, _r: &StageReport) {}
+    /// Asked at every relaxation check: a reason to stop the run now (e.g. the recording
+    /// cannot be written), or None to go on.
+    fn halt(&self) -> Option<String> {
+        None
+    }
 }
 
 /// Where a stage is: everything the stage loop keeps, so that a checkpoint can capture it.
@@ -147,6 +152,12 @@ pub struct StageCursor {
 pub enum RunError {
     #[error("sample: {0}")]
     Sample(#[from] SampleError),
+    #[error("stage {stage} ({name}): stopped: {reason}")]
+    Halted {
+        stage: usize,
+        name: String,
+        reason: String,
+    },
     #[error("stage {stage} ({name}): {source}")]
     Dynamics {
         stage: usize,
@@ -380,6 +391,13 @@ impl<'s> Run<'s> {
             observer.step(self);
 
             if n % check == 0 || n == ramp_steps {
+                if let Some(reason) = observer.halt() {
+                    return Err(RunError::Halted {
+                        stage: k,
+                        name: stage.name.clone(),
+                        reason,
+                    });
+                }
                 let m = self.measure();
                 let strain = m.eps1().abs().max(m.eps3().abs());
                 if strain > relax.strain_cap {
