@@ -8,7 +8,10 @@
 //!
 //! `reference_kernel` is the kernel as it was before the edge-culling rewrite, kept verbatim
 //! (module `reference`) to time against and to check that the two agree bit for bit on every
-//! pair of both groups before anything is timed.
+//! pair of both groups before anything is timed. `OVERLAP_FUZZ=1 cargo bench --bench overlap`
+//! instead compares them bit for bit on a few million pairs chosen to hit the degenerate cases
+//! (integer-grid polygons with collinear edges and vertices on edges, the tiling displaced by
+//! 0 to 1e-10, needles) and exits.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use polypack::geometry::parry_bridge::to_parry;
@@ -519,59 +522,6 @@ fn bench_group(c: &mut Criterion, name: &str, pairs: &[Pair]) {
 }
 
 fn bench(c: &mut Criterion) {
-    if std::env::var_os("OVERLAP_AB").is_some() {
-        let sample = sample();
-        let mut sets = vec![pushed_pairs(&sample), near_miss_pairs(&sample)];
-        let same: Vec<Pair> = (0..262)
-            .map(|_| {
-                let p = &sets[0][17];
-                Pair {
-                    a: p.a.clone(),
-                    ca: p.ca,
-                    b: p.b.clone(),
-                    cb: p.cb,
-                }
-            })
-            .collect();
-        sets.push(same);
-        for (name, set) in ["pushed", "near-miss", "one-pair"].iter().zip(&sets) {
-            let mut tn = Vec::new();
-            let mut tr = Vec::new();
-            for _ in 0..3000 {
-                let t = std::time::Instant::now();
-                black_box(fuzz::loop_new(set));
-                tn.push(t.elapsed().as_nanos() as f64 / set.len() as f64);
-                let t = std::time::Instant::now();
-                black_box(fuzz::loop_ref(set));
-                tr.push(t.elapsed().as_nanos() as f64 / set.len() as f64);
-            }
-            let mut ratio: Vec<f64> = tn.iter().zip(&tr).map(|(n, r)| n / r).collect();
-            ratio.sort_by(f64::total_cmp);
-            eprintln!("{name}: ratio new/ref median {:.3}", ratio[ratio.len() / 2]);
-            tn.sort_by(f64::total_cmp);
-            tr.sort_by(f64::total_cmp);
-            eprintln!(
-                "{name}: new median {:.1} min {:.1} ns | ref median {:.1} min {:.1} ns",
-                tn[tn.len() / 2],
-                tn[0],
-                tr[tr.len() / 2],
-                tr[0]
-            );
-        }
-        std::process::exit(0);
-    }
-    if let Some(reps) = std::env::var_os("OVERLAP_LOOP") {
-        let reps: usize = reps.to_str().unwrap().parse().unwrap();
-        let sample = sample();
-        let sets = [pushed_pairs(&sample), near_miss_pairs(&sample)];
-        let mut acc = 0.0;
-        for _ in 0..reps {
-            acc += fuzz::loop_new(&sets[0]) + fuzz::loop_ref(&sets[0]);
-            acc += fuzz::loop_new_nm(&sets[1]) + fuzz::loop_ref_nm(&sets[1]);
-        }
-        eprintln!("{acc}");
-        std::process::exit(0);
-    }
     if std::env::var_os("OVERLAP_FUZZ").is_some() {
         fuzz::run();
         std::process::exit(0);
@@ -594,42 +544,38 @@ fn bench(c: &mut Criterion) {
 criterion_group!(benches, bench);
 criterion_main!(benches);
 
-// FUZZ-BEGIN (temporary)
-pub mod fuzz {
+/// The kernel against the reference, bit for bit, on pairs chosen to hit the degenerate cases.
+mod fuzz {
     use super::*;
     use polypack::geometry::{ConvexPolygon, area_centroid};
     use polypack::math::{Real, Vector};
 
+    /// The strictly convex hull of `pts`, counter-clockwise (monotone chain).
     fn hull(mut pts: Vec<Point>) -> Vec<Point> {
         pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
         pts.dedup();
         if pts.len() < 3 {
             return pts;
         }
-        let cr =
+        let turn =
             |o: &Point, a: &Point, b: &Point| (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
-        let mut lower: Vec<Point> = Vec::new();
-        for p in &pts {
-            while lower.len() >= 2 && cr(&lower[lower.len() - 2], &lower[lower.len() - 1], p) <= 0.0
-            {
-                lower.pop();
+        let chain = |pts: &mut dyn Iterator<Item = &Point>| {
+            let mut out: Vec<Point> = Vec::new();
+            for p in pts {
+                while out.len() >= 2 && turn(&out[out.len() - 2], &out[out.len() - 1], p) <= 0.0 {
+                    out.pop();
+                }
+                out.push(*p);
             }
-            lower.push(*p);
-        }
-        let mut upper: Vec<Point> = Vec::new();
-        for p in pts.iter().rev() {
-            while upper.len() >= 2 && cr(&upper[upper.len() - 2], &upper[upper.len() - 1], p) <= 0.0
-            {
-                upper.pop();
-            }
-            upper.push(*p);
-        }
-        lower.pop();
-        upper.pop();
-        lower.extend(upper);
+            out.pop();
+            out
+        };
+        let mut lower = chain(&mut pts.iter());
+        lower.extend(chain(&mut pts.iter().rev()));
         lower
     }
 
+    /// A random convex polygon with 3–12 vertices: points at sorted random angles on an ellipse.
     fn random_convex(rng: &mut impl Rng) -> ConvexPolygon {
         let n = rng.random_range(3..=12);
         loop {
@@ -648,82 +594,51 @@ pub mod fuzz {
         }
     }
 
-    struct Stats {
+    #[derive(Default)]
+    struct Tally {
         compared: usize,
-        some: usize,
+        overlapping: usize,
         mismatches: usize,
     }
 
-    fn check(st: &mut Stats, a: &[Point], b: &[Point], what: &str) {
-        if a.len() < 3 || b.len() < 3 || a.len() > 32 || b.len() > 32 {
-            return;
-        }
-        let ca = area_centroid(a, a[0]).1;
-        let cb = area_centroid(b, b[0]).1;
-        for (x, cx, y, cy) in [(a, &ca, b, &cb), (b, &cb, a, &ca)] {
-            let ours = overlap(x, cx, y, cy);
-            let theirs = reference::overlap_reference_kernel(x, cx, y, cy);
-            st.compared += 1;
-            st.some += usize::from(theirs.is_some());
-            if bits(&ours) != bits(&theirs) {
-                st.mismatches += 1;
-                if st.mismatches < 10 {
-                    eprintln!(
-                        "MISMATCH [{what}]\n  ours {ours:?}\n  ref  {theirs:?}\n  a={x:?}\n  b={y:?}"
-                    );
+    impl Tally {
+        /// Both orders of the pair, centroids from the shoelace formula.
+        fn check(&mut self, a: &[Point], b: &[Point]) {
+            if !(3..=32).contains(&a.len()) || !(3..=32).contains(&b.len()) {
+                return;
+            }
+            let ca = area_centroid(a, a[0]).1;
+            let cb = area_centroid(b, b[0]).1;
+            for (x, cx, y, cy) in [(a, &ca, b, &cb), (b, &cb, a, &ca)] {
+                let ours = overlap(x, cx, y, cy);
+                let theirs = reference::overlap_reference_kernel(x, cx, y, cy);
+                self.compared += 1;
+                self.overlapping += usize::from(theirs.is_some());
+                if bits(&ours) != bits(&theirs) {
+                    self.mismatches += 1;
+                    if self.mismatches <= 10 {
+                        eprintln!(
+                            "mismatch: {ours:?}\n   vs reference {theirs:?}\n  for {x:?} / {y:?}"
+                        );
+                    }
                 }
             }
         }
-    }
 
-    #[inline(never)]
-    pub fn loop_new(pairs: &[Pair]) -> f64 {
-        pairs
-            .iter()
-            .filter_map(|p| overlap(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb))
-            .map(|o| o.delta)
-            .sum()
-    }
-    #[inline(never)]
-    pub fn loop_ref(pairs: &[Pair]) -> f64 {
-        pairs
-            .iter()
-            .filter_map(|p| {
-                reference::overlap_reference_kernel(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb)
-            })
-            .map(|o| o.delta)
-            .sum()
-    }
-    #[inline(never)]
-    pub fn loop_new_nm(pairs: &[Pair]) -> f64 {
-        pairs
-            .iter()
-            .filter_map(|p| overlap(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb))
-            .map(|o| o.area)
-            .sum()
-    }
-    #[inline(never)]
-    pub fn loop_ref_nm(pairs: &[Pair]) -> f64 {
-        pairs
-            .iter()
-            .filter_map(|p| {
-                reference::overlap_reference_kernel(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb)
-            })
-            .map(|o| o.area)
-            .sum()
+        fn report(&self, what: &str) {
+            eprintln!(
+                "{what}: {} compared so far ({} overlapping), {} mismatches",
+                self.compared, self.overlapping, self.mismatches
+            );
+        }
     }
 
     pub fn run() {
-        let mut st = Stats {
-            compared: 0,
-            some: 0,
-            mismatches: 0,
-        };
+        let mut tally = Tally::default();
         let mut rng = ChaCha8Rng::seed_from_u64(99);
-        // 1. random ellipse polygons.
+        // Random ellipse polygons, from deep overlaps to just apart.
         for _ in 0..300_000 {
-            let pa = random_convex(&mut rng);
-            let pb = random_convex(&mut rng);
+            let (pa, pb) = (random_convex(&mut rng), random_convex(&mut rng));
             let ia = Isometry::new(
                 Vector::new(rng.random_range(-5.0..5.0), rng.random_range(-5.0..5.0)),
                 rng.random_range(-3.2..3.2),
@@ -734,164 +649,131 @@ pub mod fuzz {
                 ia.translation.vector + Vector::new(dir.cos(), dir.sin()) * dist,
                 rng.random_range(-3.2..3.2),
             );
-            check(
-                &mut st,
-                &pa.world_vertices(&ia),
-                &pb.world_vertices(&ib),
-                "ellipse",
-            );
+            tally.check(&pa.world_vertices(&ia), &pb.world_vertices(&ib));
         }
-        eprintln!(
-            "ellipse: {} compared, {} some, {} mismatches",
-            st.compared, st.some, st.mismatches
-        );
-        // 2. integer-grid hulls with integer offsets (collinear edges, vertices on edges, touching).
+        tally.report("ellipses");
+        // Hulls of integer-grid points at integer offsets (collinear edges, vertices on edges,
+        // touching), and the same scaled, shifted and perturbed by 0 to 1e-9.
         for _ in 0..300_000 {
             let k = rng.random_range(3..9);
             let r = rng.random_range(2..6);
-            let mk = |rng: &mut ChaCha8Rng| {
+            let grid_polygon = |rng: &mut ChaCha8Rng| {
                 hull(
                     (0..k)
                         .map(|_| {
-                            Point::new(
-                                rng.random_range(-r..=r) as Real,
-                                rng.random_range(-r..=r) as Real,
-                            )
+                            let (x, y) = (rng.random_range(-r..=r), rng.random_range(-r..=r));
+                            Point::new(x as Real, y as Real)
                         })
                         .collect(),
                 )
             };
-            let a = mk(&mut rng);
-            let off = Vector::new(
-                rng.random_range(-2 * r..=2 * r) as Real,
-                rng.random_range(-2 * r..=2 * r) as Real,
+            let a = grid_polygon(&mut rng);
+            let (ox, oy) = (
+                rng.random_range(-2 * r..=2 * r),
+                rng.random_range(-2 * r..=2 * r),
             );
-            let b: Vec<Point> = mk(&mut rng).into_iter().map(|p| p + off).collect();
-            check(&mut st, &a, &b, "grid");
-            // and the same scaled and shifted off the integers, with ulp-level perturbation
-            let s = rng.random_range(0.1..3.0);
-            let sh = Vector::new(rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0));
+            let off = Vector::new(ox as Real, oy as Real);
+            let b: Vec<Point> = grid_polygon(&mut rng)
+                .into_iter()
+                .map(|p| p + off)
+                .collect();
+            tally.check(&a, &b);
+            let scale = rng.random_range(0.1..3.0);
+            let shift = Vector::new(rng.random_range(-10.0..10.0), rng.random_range(-10.0..10.0));
             let tiny =
                 [0.0, 1e-16, 1e-15, 1e-14, 1e-13, 1e-12, 1e-11, 1e-9][rng.random_range(0..8)];
-            let pert = Vector::new(
+            let nudge = Vector::new(
                 rng.random_range(-tiny..=tiny),
                 rng.random_range(-tiny..=tiny),
             );
-            let a2: Vec<Point> = a.iter().map(|p| Point::from(p.coords * s + sh)).collect();
-            let b2: Vec<Point> = b
+            let a: Vec<Point> = a
                 .iter()
-                .map(|p| Point::from(p.coords * s + sh + pert))
+                .map(|p| Point::from(p.coords * scale + shift))
                 .collect();
-            check(&mut st, &a2, &b2, "grid-scaled");
+            let b: Vec<Point> = b
+                .iter()
+                .map(|p| Point::from(p.coords * scale + shift + nudge))
+                .collect();
+            tally.check(&a, &b);
         }
-        eprintln!(
-            "grid: {} compared, {} some, {} mismatches",
-            st.compared, st.some, st.mismatches
-        );
-        // 3. the Voronoi tiling, exactly touching and displaced by tiny amounts.
-        for seed in 1..6u64 {
+        tally.report("grid hulls");
+        // The tiling as generated (shared edges equal up to round-off) and with one cell of each
+        // neighbouring pair displaced along the centroid line by 0 to 1e-10, pushed 1e-3 and
+        // 5 % or pulled 1e-3, and twisted by 0, 1e-14 or 1e-9.
+        for seed in 1..6 {
             let sample = Sample::generate(&SampleSpec {
                 nx: 10,
                 ny: 10,
                 seed,
             })
             .unwrap();
-            let n = sample.len();
-            let bx = super::boxes(&sample);
-            for i in 0..n {
-                for j in i + 1..n {
-                    if !bx[i].loosened(0.05).intersects(&bx[j].loosened(0.05)) {
+            let boxes = boxes(&sample);
+            for i in 0..sample.len() {
+                for j in i + 1..sample.len() {
+                    if !boxes[i].loosened(0.05).intersects(&boxes[j].loosened(0.05)) {
                         continue;
                     }
+                    tally.check(&sample.world_vertices(i), &sample.world_vertices(j));
                     let d = sample.positions[j] - sample.positions[i];
+                    let a = sample.polygons[i]
+                        .world_vertices(&Isometry::new(sample.positions[i].coords, 0.0));
                     for eps in [
                         0.0, 1e-16, -1e-16, 1e-15, -1e-15, 1e-14, -1e-14, 1e-13, -1e-13, 1e-12,
                         -1e-12, 1e-10, -1e-10, -1e-3, 1e-3, -0.05,
                     ] {
                         for twist in [0.0, 1e-14, 1e-9] {
-                            let pose_i = Isometry::new(sample.positions[i].coords, 0.0);
-                            let pose_j = Isometry::new(sample.positions[j].coords + d * eps, twist);
-                            let a = sample.polygons[i].world_vertices(&pose_i);
-                            let b = sample.polygons[j].world_vertices(&pose_j);
-                            check(&mut st, &a, &b, "tiling-pose");
+                            let pose = Isometry::new(sample.positions[j].coords + d * eps, twist);
+                            tally.check(&a, &sample.polygons[j].world_vertices(&pose));
                         }
                     }
-                    check(
-                        &mut st,
-                        &sample.world_vertices(i),
-                        &sample.world_vertices(j),
-                        "tiling",
-                    );
                 }
             }
         }
-        eprintln!(
-            "tiling: {} compared, {} some, {} mismatches",
-            st.compared, st.some, st.mismatches
-        );
-        // 4. thin slivers and needles.
+        tally.report("tiling");
+        // Needles (interior angles down to 2e-8) against random polygons, and a box edge just
+        // beyond a needle's tip, by 1e-16 to 1e-2.
         for _ in 0..200_000 {
             let w = [1e-2, 1e-4, 1e-6, 1e-8][rng.random_range(0..4)];
-            let needle = vec![
+            let needle = [
                 Point::new(0.0, 0.0),
                 Point::new(1.0, -w),
                 Point::new(1.0, w),
             ];
-            let ang: Real = rng.random_range(-3.2..3.2);
-            let iso = Isometry::new(
-                Vector::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0)),
-                ang,
-            );
-            let a: Vec<Point> = needle.iter().map(|p| iso * p).collect();
-            let pb = random_convex(&mut rng);
-            let ib = Isometry::new(
+            let pose = Isometry::new(
                 Vector::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0)),
                 rng.random_range(-3.2..3.2),
             );
-            check(&mut st, &a, &pb.world_vertices(&ib), "needle");
+            let a: Vec<Point> = needle.iter().map(|p| pose * p).collect();
+            let other = Isometry::new(
+                Vector::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0)),
+                rng.random_range(-3.2..3.2),
+            );
+            tally.check(&a, &random_convex(&mut rng).world_vertices(&other));
         }
-        eprintln!(
-            "needles: {} compared, {} some, {} mismatches",
-            st.compared, st.some, st.mismatches
-        );
-        // 5. a box edge just beyond a needle's tip.
         for w in [1e-2, 1e-4, 1e-6, 1e-8, 1e-10] {
             for k in 0..200 {
-                let d = 10f64.powf(-16.0 + 14.0 * k as f64 / 200.0);
-                for s in [1.0, -1.0] {
-                    let needle = vec![
+                let gap = 10f64.powf(-16.0 + 14.0 * k as f64 / 200.0);
+                for side in [1.0, -1.0] {
+                    let needle = [
                         Point::new(0.0, 0.0),
                         Point::new(1.0, -w),
                         Point::new(1.0, w),
                     ];
-                    let bx = vec![
-                        Point::new(-s * d - 1.0, -1.0),
-                        Point::new(-s * d, -1.0),
-                        Point::new(-s * d, 1.0),
-                        Point::new(-s * d - 1.0, 1.0),
+                    let x = -side * gap;
+                    let wall = [
+                        Point::new(x - 1.0, -1.0),
+                        Point::new(x, -1.0),
+                        Point::new(x, 1.0),
+                        Point::new(x - 1.0, 1.0),
                     ];
-                    let before = st.mismatches;
-                    check(&mut st, &needle, &bx, "tip");
-                    if st.mismatches > before {
-                        eprintln!("tip mismatch w={w} d={d} s={s}");
-                    }
-                    // rotated so the box is not axis-aligned with the needle
-                    let iso = Isometry::new(Vector::new(0.3, 0.7), 0.4);
-                    let n2: Vec<Point> = needle.iter().map(|p| iso * p).collect();
-                    let b2: Vec<Point> = bx.iter().map(|p| iso * p).collect();
-                    let before = st.mismatches;
-                    check(&mut st, &n2, &b2, "tip-rot");
-                    if st.mismatches > before {
-                        eprintln!("tip-rot mismatch w={w} d={d} s={s}");
-                    }
+                    tally.check(&needle, &wall);
+                    let pose = Isometry::new(Vector::new(0.3, 0.7), 0.4);
+                    let moved = |p: &[Point]| p.iter().map(|p| pose * p).collect::<Vec<_>>();
+                    tally.check(&moved(&needle), &moved(&wall));
                 }
             }
         }
-        eprintln!(
-            "tips: {} compared, {} some, {} mismatches",
-            st.compared, st.some, st.mismatches
-        );
-        assert_eq!(st.mismatches, 0);
+        tally.report("needles");
+        assert_eq!(tally.mismatches, 0, "the kernel differs from the reference");
     }
 }
-// FUZZ-END

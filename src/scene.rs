@@ -885,7 +885,18 @@ fn validate_recording(check: &mut Checker, raw: &RawRecording) -> Recording {
         contacts: policy(check, "contacts", &raw.contacts, d.contacts),
         membrane: policy(check, "membrane", &raw.membrane, d.membrane),
         state: policy(check, "state", &raw.state, d.state),
-        checkpoint: policy(check, "checkpoint", &raw.checkpoint, d.checkpoint),
+        checkpoint: match policy(check, "checkpoint", &raw.checkpoint, d.checkpoint) {
+            TopicPolicy::Every(n) => {
+                check.push(
+                    "recording.checkpoint",
+                    format!("\"{}\"", TopicPolicy::Every(n).spelling()),
+                    "\"off\" or \"relaxed\": checkpoints are taken at stage ends, where the \
+                     membrane is rebuilt and a resumed run continues bit-identically",
+                );
+                d.checkpoint
+            }
+            p => p,
+        },
     }
 }
 

@@ -945,3 +945,29 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn recording_policies_are_parsed_and_checked() {
+    use polypack::scene::TopicPolicy;
+    let ok = Scene::from_toml_str(
+        "[recording]\nparticles = \"every step\"\ncontacts = \"every 20 steps\"\nmembrane = \"off\"\nstate = \"every 5\"\n[[stages]]\nkind = \"relax\"\n",
+        "<test>",
+    )
+    .unwrap();
+    assert_eq!(ok.recording.particles, TopicPolicy::Every(1));
+    assert_eq!(ok.recording.contacts, TopicPolicy::Every(20));
+    assert_eq!(ok.recording.membrane, TopicPolicy::Off);
+    assert_eq!(ok.recording.state, TopicPolicy::Every(5));
+    assert_eq!(ok.recording.checkpoint, TopicPolicy::Relaxed);
+    let bad = Scene::from_toml_str(
+        "[recording]\nparticles = \"sometimes\"\ncheckpoint = \"every 10 steps\"\n[[stages]]\nkind = \"relax\"\n",
+        "<test>",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        bad.contains("recording.particles") && bad.contains("sometimes"),
+        "{bad}"
+    );
+    assert!(bad.contains("recording.checkpoint"), "{bad}");
+}

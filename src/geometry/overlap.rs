@@ -452,11 +452,11 @@ fn emit_run(
         }
     };
     let past = (n - s).min(len);
-    for k in past..len {
-        emit(s + k - n, t[k]);
+    for (k, &t) in t.iter().enumerate().take(len).skip(past) {
+        emit(s + k - n, t);
     }
-    for k in 0..past {
-        emit(s + k, t[k]);
+    for (k, &t) in t.iter().enumerate().take(past) {
+        emit(s + k, t);
     }
     found
 }
@@ -639,10 +639,10 @@ fn separated(sub: &[Point], clip: &[Point]) -> bool {
     (0..m).any(|j| {
         let (b0, e) = edge_line(clip, j);
         let snap = snap_distance(&b0, &e);
-        sub.iter().all(|p| {
+        !sub.iter().any(|p| {
             let c = cross(&e, &(p - b0));
             let v = if c.abs() <= snap { 0.0 } else { c };
-            !(v >= 0.0)
+            v >= 0.0
         })
     })
 }
@@ -790,11 +790,12 @@ impl Crossings {
 
     #[inline(always)]
     fn piece(&mut self, i: usize, t0: Real, t1: Real, p: Point, q: Point) {
-        let full_start = !(t0 > 0.0);
-        if let Some((k, q_pending)) = self.pending_exit.take() {
-            if !(k + 1 == i && full_start) {
-                self.exit(q_pending);
-            }
+        // t0 ≥ 0 and t1 ≤ 1 (finite).
+        let full_start = t0 <= 0.0;
+        if let Some((k, q_pending)) = self.pending_exit.take()
+            && !(k + 1 == i && full_start)
+        {
+            self.exit(q_pending);
         }
         if i == 0 {
             self.zero_full_start = full_start;
@@ -806,7 +807,7 @@ impl Crossings {
         } else if !(full_start && self.last == Some((i - 1, true))) {
             self.entry(p);
         }
-        let full_end = !(t1 < 1.0);
+        let full_end = t1 >= 1.0;
         if full_end {
             self.pending_exit = Some((i, q));
         } else {
@@ -819,10 +820,10 @@ impl Crossings {
     #[inline(always)]
     fn finish(&mut self) {
         let wraps = self.last == Some((self.n - 1, true));
-        if let Some((k, q)) = self.pending_exit.take() {
-            if !(k + 1 == self.n && self.zero_full_start) {
-                self.exit(q);
-            }
+        if let Some((k, q)) = self.pending_exit.take()
+            && !(k + 1 == self.n && self.zero_full_start)
+        {
+            self.exit(q);
         }
         if let Some(p) = self.pending_entry.take() {
             if wraps {
@@ -850,10 +851,10 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
     }
     // The near misses: most are separated by the edge line of B that A's centroid is farthest
     // outside of.
-    if let Some(j) = farthest_line_outside(center_a, b) {
-        if surely_separates(a, b, bounds_b.rough_snap, j) {
-            return None;
-        }
+    if let Some(j) = farthest_line_outside(center_a, b)
+        && surely_separates(a, b, bounds_b.rough_snap, j)
+    {
+        return None;
     }
 
     let origin = Point::from((center_a.coords + center_b.coords) * 0.5);
