@@ -186,3 +186,25 @@ fn shear_far_above_failure_ends_failed_in_bounded_time() {
     let limit = scene.stages[1].ramp_time + scene.numerics.relaxation.max_time;
     assert!(last.duration <= limit + 1e-9);
 }
+
+#[test]
+fn unloaded_tilings_of_many_seeds_compress_without_numerical_trouble() {
+    // Seed 5's tiling once held a needle-shaped sliver (two shared edges an ulp apart) whose
+    // δ = a/|S| was 0.26: the run stopped at step 7 with "energy grew". Now the chord floor
+    // √a/4 bounds it (see geometry/overlap.rs).
+    for seed in 1..=12 {
+        let scene = scene(
+            seed,
+            "[[stages]]\nkind = \"isotropic\"\npressure = 0.5\nramp_time = 0.1\n",
+        );
+        let mut run = Run::new(&scene).unwrap();
+        let summary = run
+            .run_all(&mut Quiet)
+            .unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        assert_eq!(
+            summary.stages[0].outcome,
+            StageOutcome::Relaxed,
+            "seed {seed}"
+        );
+    }
+}

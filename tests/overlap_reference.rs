@@ -208,7 +208,8 @@ proptest! {
             }
             prop_assert!((o.normal.norm() - 1.0).abs() < 1e-12);
             prop_assert!(o.normal.dot(&o.tangent).abs() < 1e-12);
-            if o.crossings == 2 {
+            // Below the chord floor (√a/4, deep overlaps) the chord is the floor, not |C1C2|.
+            if o.crossings == 2 && (o.c2 - o.c1).norm() > 0.25 * o.area.sqrt() * (1.0 + 1e-9) {
                 prop_assert!(((o.c2 - o.c1).norm() - o.chord).abs() < 1e-9);
                 prop_assert!((o.c2 - o.c1).normalize().dot(&o.tangent) > 1.0 - 1e-9 || o.chord < 1e-6);
             }

@@ -40,10 +40,14 @@
 //! - **Parallel overlapping edges** (collinear edges, both polygons on the same side): the
 //!   shared segment belongs to ∂P once. It is counted with A's edge and dropped from B's, so
 //!   area, centroid and N_A are the limits of the slightly displaced configurations.
-//! - **One polygon inside the other**: there are no crossings and N_A → 0. The chord is floored
-//!   at `1e-6 √a`, so δ stays finite (and huge: the engine's overlap bound stops such a run), and
-//!   n̂ blends continuously into the direction between the two centroids as |N_A| falls below the
-//!   floor. C1 = C2 = the contact point.
+//! - **One polygon inside the other**, or any overlap whose chord is shorter than √a/4: the
+//!   chord is floored at `√a/4`, so δ ≤ 4√a stays finite (the engine's overlap-area bound stops
+//!   a run that gets there), and n̂ blends continuously into the direction between the two
+//!   centroids as |N_A| falls below the floor. C1 = C2 = the contact point when there are no
+//!   crossings. Contacts of the paper's range never reach the floor: a strip has |S| ≫ √a, and a
+//!   vertex of opening angle β pressed into a face has |S| = 2√(tan(β/2)·a) ≥ √a/4 for β ≥ 1.8°.
+//!   Without it a needle-shaped sliver between two nearly coincident edges (area 7e-14, N_A ≈ 0,
+//!   seen on the unloaded tiling of seed 5) got δ = 0.26 and blew the run up.
 //! - **More than two crossings** (deep overlaps): t̂, n̂ and |S| come from N_A as above; C1 and C2
 //!   are reported as the crossing points that lie farthest apart along t̂.
 //! - **Edges shared up to round-off** (the Voronoi tiling, whose neighbours compute a common
@@ -104,8 +108,8 @@ impl Default for Overlap {
     }
 }
 
-/// Floor of the chord relative to √a, used only when one polygon (nearly) contains the other.
-const CHORD_FLOOR: Real = 1e-6;
+/// Floor of the chord relative to √a (containment and needle-shaped slivers, see the module doc).
+const CHORD_FLOOR: Real = 0.25;
 /// Distance from an edge line, relative to the coordinates' magnitude, below which a vertex
 /// counts as on the line (a few hundred ulps of the coordinates).
 const SNAP_DISTANCE: Real = 1e-13;
@@ -1190,7 +1194,8 @@ mod tests {
             let o = ov(x, y).unwrap();
             assert!((o.area - 1.0).abs() < 1e-14);
             assert_eq!(o.crossings, 0);
-            assert!(o.delta.is_finite() && o.delta > 1e3);
+            // δ = a/(√a/4) = 4: finite, and as deep as the floor allows.
+            assert!((o.delta - 4.0).abs() < 1e-12, "{}", o.delta);
             assert!(o.normal.norm().is_finite() && (o.normal.norm() - 1.0).abs() < 1e-12);
         }
     }
