@@ -124,6 +124,9 @@ const TOUCH_AREA: Real = 1e-12;
 /// vertex of interior angle θ (SNAP_DISTANCE / sin(θ/2)) for any θ above 2·10⁻⁴ rad.
 const CULL_DISTANCE: Real = 1e4 * SNAP_DISTANCE;
 
+// Edges and lines are tracked in u32 bit masks.
+const _: () = assert!(MAX_VERTICES <= 32);
+
 /// The bounding box of a polygon, the same box loosened by [`CULL_DISTANCE`], and a bound on
 /// the snap distances of its edge lines. Coordinates as `[x, y]`, which vectorizes.
 struct Bounds {
@@ -406,7 +409,11 @@ impl Candidates {
         let n = sub.len();
         // Edges whose predecessor is not a candidate: where the runs of candidates start.
         let starts = edges & !(edges << 1 | edges >> (n - 1));
-        let s = starts.trailing_zeros() as usize;
+        let s = if starts == 0 {
+            0
+        } else {
+            starts.trailing_zeros() as usize
+        };
         // The candidates rotated to start at edge s (u64: the shift may be 32).
         let rotated = (u64::from(edges) >> s | u64::from(edges) << (n - s)) as u32;
         let len = (!rotated).trailing_zeros() as usize;
