@@ -46,13 +46,9 @@ pub struct Segment {
     pub kind: SegmentKind,
 }
 
-/// One boundary force, applied at `point` (world) on `particle`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct BoundaryLoad {
-    pub particle: u32,
-    pub point: Point,
-    pub force: Vector,
-}
+/// One boundary force, applied at `point` (world) on `particle`: the engine's point load, so
+/// that the membrane's loads go to the engine without conversion.
+pub use crate::dynamics::PointLoad as BoundaryLoad;
 
 /// The A/B types of the segments between consecutive membrane vertices (contour indices).
 pub(crate) fn classify(contour: &[ContourPoint], vertices: &[u32]) -> Vec<Segment> {

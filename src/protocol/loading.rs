@@ -110,11 +110,7 @@ impl Loading for MembraneLoading {
         let m = self.membrane.as_ref().expect("built above");
         m.place(&self.poses, &mut self.points);
         boundary_loads_at(m, &self.points, self.s3, self.s1, &mut self.boundary);
-        loads.extend(self.boundary.iter().map(|b| PointLoad {
-            particle: b.particle,
-            point: b.point,
-            force: b.force,
-        }));
+        loads.extend_from_slice(&self.boundary);
         damped.extend_from_slice(&self.touching);
         self.time_in_membrane += started.elapsed();
         Ok(())
