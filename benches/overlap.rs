@@ -28,9 +28,8 @@ mod reference {
     use polypack::geometry::{MAX_VERTICES, Overlap, intersection_polygon};
     use polypack::math::{Point, Real, Vector, cross, rot_ccw, rot_cw};
 
-    /// Floor of the chord relative to √a, used only when one polygon (nearly) contains the other.
-    /// The kernel's current floor (commit 98bca10 raised it from 1e-6 after the rewrite), so that
-    /// the two still agree bit for bit.
+    /// Floor of the chord relative to √a: the kernel's current value (commit 98bca10 raised it
+    /// from 1e-6 after the rewrite), so that the two still agree bit for bit.
     const CHORD_FLOOR: Real = 0.25;
     /// Distance from an edge line, relative to the coordinates' magnitude, below which a vertex
     /// counts as on the line (a few hundred ulps of the coordinates).

@@ -938,6 +938,15 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
         return None;
     }
     let mut point = origin + sums.moment / (3.0 * sums.twice_area);
+    // The sums run about the midpoint of the centroids, a distance R from a sliver of size L:
+    // its centroid then carries round-off ε R² L / a. For slivers the clipped polygon's
+    // centroid, taken about its own first vertex, is well conditioned.
+    let r2 = (sums.mins - origin)
+        .norm_squared()
+        .max((sums.maxs - origin).norm_squared());
+    if area < SLIVER_AREA * r2 {
+        point = sliver_centroid(a, b).unwrap_or(point);
+    }
     point.x = point.x.clamp(sums.mins.x, sums.maxs.x);
     point.y = point.y.clamp(sums.mins.y, sums.maxs.y);
 
@@ -1013,6 +1022,21 @@ fn piece_length(
     clip_edges(a, b, bounds_b.rough_snap, ca, true, &mut lengths);
     clip_edges(b, a, bounds_a.rough_snap, cb, false, &mut lengths);
     lengths.length
+}
+
+/// Overlaps with a below this · R² (R the distance of the overlap from the midpoint of the two
+/// centroids) take their centroid from the clipped polygon (see [`overlap`]).
+const SLIVER_AREA: Real = 1e-6;
+
+/// The centroid of the clipped polygon A ∩ B about its first vertex, if it has an area.
+#[cold]
+fn sliver_centroid(a: &[Point], b: &[Point]) -> Option<Point> {
+    let poly = intersection_polygon(a, b);
+    if poly.len() < 3 {
+        return None;
+    }
+    let (area, c) = area_centroid(&poly, poly[0]);
+    (area > 0.0 && c.x.is_finite() && c.y.is_finite()).then_some(c)
 }
 
 /// Replaces the boundary sums by those of the Sutherland–Hodgman polygon A ∩ B.
