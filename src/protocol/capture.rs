@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use crate::contact::law::ContactHistory;
-use crate::dynamics::{EngineSnapshot, IntegratorState};
+use crate::dynamics::{EnergyLedger, EngineSnapshot, IntegratorState};
 use crate::math::{Point, Real, Vector};
 use crate::membrane::SegmentKind;
 use crate::record::proto;
@@ -162,6 +162,14 @@ pub fn state_frame(run: &Run<'_>, m: &Measurement, relaxed: bool) -> proto::Samp
         contacts: m.contacts as u32,
         void_ratio: m.void_ratio,
         unbalanced: m.unbalanced,
+        relaxed,
+        ..ledger_state(l)
+    }
+}
+
+/// The energy ledger's fields of a sample state (the rest left at their defaults).
+fn ledger_state(l: &EnergyLedger) -> proto::SampleState {
+    proto::SampleState {
         kinetic_translation: l.kinetic_translation,
         kinetic_rotation: l.kinetic_rotation,
         elastic_normal: l.elastic_normal,
@@ -169,7 +177,21 @@ pub fn state_frame(run: &Run<'_>, m: &Measurement, relaxed: bool) -> proto::Samp
         dissipated_viscous: l.dissipated_viscous,
         dissipated_sliding: l.dissipated_sliding,
         external_work: l.external_work,
-        relaxed,
+        ..Default::default()
+    }
+}
+
+/// The inverse of [`ledger_state`], with the ledger's starting energy, which the state lacks.
+fn ledger_from_state(s: &proto::SampleState, initial: Real) -> EnergyLedger {
+    EnergyLedger {
+        kinetic_translation: s.kinetic_translation,
+        kinetic_rotation: s.kinetic_rotation,
+        elastic_normal: s.elastic_normal,
+        elastic_tangential: s.elastic_tangential,
+        dissipated_viscous: s.dissipated_viscous,
+        dissipated_sliding: s.dissipated_sliding,
+        external_work: s.external_work,
+        initial,
     }
 }
 
@@ -231,17 +253,7 @@ pub fn checkpoint_frame(run: &Run<'_>, next_stage: usize) -> proto::Checkpoint {
         cp.contact_xi.push(h.xi);
         cp.contact_vt.push(h.vt);
     }
-    let l = &snap.ledger;
-    cp.ledger = Some(proto::SampleState {
-        kinetic_translation: l.kinetic_translation,
-        kinetic_rotation: l.kinetic_rotation,
-        elastic_normal: l.elastic_normal,
-        elastic_tangential: l.elastic_tangential,
-        dissipated_viscous: l.dissipated_viscous,
-        dissipated_sliding: l.dissipated_sliding,
-        external_work: l.external_work,
-        ..Default::default()
-    });
+    cp.ledger = Some(ledger_state(&snap.ledger));
     cp
 }
 
@@ -337,16 +349,7 @@ pub fn restore_checkpoint(run: &mut Run<'_>, cp: &proto::Checkpoint) -> Result<u
             .zip(cp.contact_xi.iter().zip(&cp.contact_vt))
             .map(|((i, j), (xi, vt))| (*i, *j, ContactHistory { xi: *xi, vt: *vt }))
             .collect(),
-        ledger: crate::dynamics::EnergyLedger {
-            kinetic_translation: l.kinetic_translation,
-            kinetic_rotation: l.kinetic_rotation,
-            elastic_normal: l.elastic_normal,
-            elastic_tangential: l.elastic_tangential,
-            dissipated_viscous: l.dissipated_viscous,
-            dissipated_sliding: l.dissipated_sliding,
-            external_work: l.external_work,
-            initial: cp.ledger_initial,
-        },
+        ledger: ledger_from_state(&l, cp.ledger_initial),
     };
     run.engine.restore(&snapshot)?;
     run.loading.s1 = cp.sigma1;
