@@ -25,6 +25,63 @@ pub enum Command {
     /// Describe a recording: topics, time span, sizes, events, metadata, attachments; recovers
     /// what a truncated file still holds.
     Info(InfoArgs),
+    /// Recompute everything from recordings (Secs. III, IV): N, N(φ), d, Love stress, strain
+    /// increments, response envelopes, E, ν, α, φ, ψ, h, the failure surface; writes CSV, JSON
+    /// and figures (SVG, PNG).
+    Analyze(AnalyzeArgs),
+    /// The paper's programme over several samples and stress states (a scene with [study]):
+    /// plan its tasks, run them (resuming where a previous run stopped), merge the report.
+    #[command(subcommand)]
+    Study(StudyCommand),
+}
+
+#[derive(Debug, Subcommand)]
+pub enum StudyCommand {
+    /// Plan, run every task not yet done (in parallel) and merge: the whole study on this machine.
+    Run(StudyRunArgs),
+    /// Write the plan (DIR/manifest.json) and list its tasks.
+    Plan(StudyRunArgs),
+    /// Run exactly one task of a planned study (nothing to do if it is done).
+    Task(StudyTaskArgs),
+    /// Gather the finished tasks' recordings into DIR/report.md with its tables and figures.
+    Merge(StudyDirArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct StudyRunArgs {
+    /// The study scene (TOML with a [study] table; see scenes/README.md).
+    pub scene: PathBuf,
+    /// The study directory (default: the scene's output.path, else out/study).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct StudyTaskArgs {
+    /// The study directory holding manifest.json.
+    pub dir: PathBuf,
+    /// The task's index in the manifest.
+    #[arg(long)]
+    pub index: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct StudyDirArgs {
+    /// The study directory holding manifest.json.
+    pub dir: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    /// Recordings (.mcap) written by `polypack run`.
+    #[arg(required = true)]
+    pub recordings: Vec<PathBuf>,
+    /// Directory for the tables and figures (default: `analysis/` beside the first recording).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Tables and JSON only, no figures.
+    #[arg(long)]
+    pub no_figures: bool,
 }
 
 #[derive(Debug, Args)]

@@ -5,6 +5,7 @@
 //! Data flows one way: scene → sample → engine (dynamics + contact + membrane, driven by a
 //! protocol) → recorder → recording → analysis / viewer.
 
+pub mod analysis;
 pub mod contact;
 pub mod dynamics;
 pub mod geometry;
@@ -14,6 +15,7 @@ pub mod protocol;
 pub mod record;
 pub mod sample;
 pub mod scene;
+pub mod study;
 
 /// The types most users of the library need.
 pub mod prelude {

@@ -9,7 +9,8 @@
 //!
 //! # Layout
 //!
-//! Every section is optional except that there must be at least one `[[stages]]` table.
+//! Every section is optional except that there must be at least one `[[stages]]` table, or a
+//! `[failure]` table and no stages.
 //!
 //! ```toml
 //! [sample]                    # the Voronoi lattice (Sec. II)
@@ -46,6 +47,27 @@
 //! name = "compress"           # optional, default "stage N: kind" (N counts from 0)
 //! ramp_time = 1.0             # units of t0, default 1.0         (> 0)
 //! relax = true                # relax at the end of the ramp, default true
+//!
+//! [probe]                     # optional: Bardet's load–unload probe from the end of the stages
+//! directions = 16             # evenly spaced stress directions θ_k = 2πk/n (≥ 1)
+//! magnitude = 1e-4            # |dσ| / p                          (0 < m ≤ 0.1)
+//! ramp_time = 0.25            # each load and unload ramp, t0     (> 0)
+//! hold_time = 1.0             # the base state relaxes this long first, t0 (> 0)
+//! noise = true                # also a probe of magnitude 0 (the response's noise floor)
+//!
+//! # [failure]                 # instead of [[stages]] and [probe]: the failure surface q_c(p)
+//! # pressures = [0.25, 0.5]   # MPa, ascending                    (> 0)
+//! # tolerance = 0.01          # bisection stops at this bracket width, units of p (0 < t < 1)
+//! # q_over_p_max = 1.0        # upper end of the first bracket    (0 < q/p ≤ 1)
+//! # ramp_time = 1.0           # each of the two drive stages, t0  (> 0)
+//!
+//! # [study]                   # instead of [[stages]]: `polypack study run` (see study::)
+//! # seeds = [1, 2, 3, 4, 5]   # one sample per seed
+//! # pressures = [0.5, 1.0]    # MPa: a probe at every (p, q = r·p) ...
+//! # q_over_p = [0.0, 0.3]     # ... for every r here             (0 ≤ r < 1)
+//! # failure_pressures = [0.25, 0.5] # MPa: a failure search at each (optional)
+//! # failure_tolerance = 0.02  # its bisection tolerance, units of p
+//! # ramp_time = 1.0           # each drive stage, t0
 //!
 //! [output]
 //! path = "out/biaxial"        # optional; relative paths are relative to the current directory
@@ -111,6 +133,14 @@ pub struct Scene {
     pub stages: Vec<Stage>,
     pub output: Output,
     pub recording: Recording,
+    /// A load–unload probe from the end of the stages (Sec. III B), when the file has `[probe]`.
+    pub probe: Option<Probe>,
+    /// A failure-surface search (Sec. IV A), when the file has `[failure]`; such a scene has no
+    /// stages of its own.
+    pub failure: Option<FailureSearch>,
+    /// A study over samples and stress states (`[study]`, see [`StudySpec`]); such a scene has no
+    /// stages of its own.
+    pub study: Option<StudySpec>,
     /// The scene file's text as read, stored with every recording.
     pub source: String,
     /// Where the text came from: the file path, or `"<string>"`.
@@ -362,6 +392,120 @@ pub struct Output {
     pub path: Option<PathBuf>,
 }
 
+/// Bardet's load–unload probe (Sec. III B, DESIGN §3): from the relaxed end state of the stages,
+/// for each direction θ_k = 2πk/n of the (p, q) plane (Eq. (9)) load by dσ = |dσ| θ̂, relax,
+/// unload, relax.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Probe {
+    /// Number of evenly spaced directions n (θ_0 = 0).
+    pub directions: u32,
+    /// |dσ| / p (the paper: 10⁻⁴).
+    pub magnitude: Real,
+    /// Ramp time of each load and unload, in t0.
+    pub ramp_time: Real,
+    /// How long the base state is held at its stress, relaxing, before the probes start, in t0
+    /// (see [`Scene::with_probe_hold`]).
+    pub hold_time: Real,
+    /// Also run a probe of magnitude 0 (the noise floor of the response).
+    pub noise: bool,
+}
+
+/// Ramp time of a probe's load and unload. Measured at q = 0.5 p (10 × 10, seed 3, 16
+/// directions, 2 threads): ramp 1 t0 takes 139 s, 0.25 t0 9.5 s, 0.1 t0 4.0 s; E, ν, α at
+/// 0.25 t0 are within 0.6 % of those at 1 t0 (at 0.1 t0: 3.4 %). The plastic part is rate
+/// dependent at this state (|dε^p| ≈ 2.6e-8, 5.8e-9, 2.4e-9 for 0.1, 0.25, 1 t0: it vanishes
+/// in the quasistatic limit), so plastic results want the slower ramp.
+pub const PROBE_RAMP_TIME: f64 = 0.25;
+
+impl Default for Probe {
+    fn default() -> Self {
+        Probe {
+            directions: 16,
+            magnitude: 1e-4,
+            ramp_time: PROBE_RAMP_TIME,
+            hold_time: DEFAULT_RAMP_TIME,
+            noise: true,
+        }
+    }
+}
+
+/// The failure-surface search of Sec. IV A: for each pressure p, the critical shear stress
+/// q_c(p) by bisection on q between a stable and a failing state. Each trial drives a fresh
+/// sample by isotropic compression to p − q, then axial loading to p + q (Sec. III B).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FailureSearch {
+    /// The pressures p, as σ/k_n, ascending.
+    pub pressures: Vec<Real>,
+    /// Bisection stops when the bracket is narrower than this, in units of p.
+    pub tolerance: Real,
+    /// The upper end of the first bracket, q/p (1 means σ3 = 0).
+    pub q_over_p_max: Real,
+    /// Ramp time of each of the two drive stages, in t0.
+    pub ramp_time: Real,
+}
+
+/// Name of the stage [`Scene::with_probe_hold`] adds.
+pub const PROBE_HOLD_STAGE: &str = "probe base: hold";
+
+impl Scene {
+    /// The scene as a probe runs it: its stages, then a hold of `probe.hold_time` at the last
+    /// target with relaxation. A stage ends as soon as the relaxation tolerances are met, and the
+    /// packing still creeps slowly then (measured: a strain of 2.3e-6 over the next t0 at
+    /// q = 0.5 p, as large as the response to |dσ| = 1e-4 p); every probe state has relaxed for
+    /// at least one more ramp time, so without the hold that creep would show up in every
+    /// response. With the hold the zero-load probe measures noise, not the base's creep.
+    /// Unchanged without a probe.
+    pub fn with_probe_hold(&self) -> Scene {
+        let mut s = self.clone();
+        if let (Some(probe), Some(&(sigma1, sigma3))) = (&self.probe, self.stage_targets().last()) {
+            s.stages.push(Stage {
+                name: PROBE_HOLD_STAGE.into(),
+                kind: StageKind::Stress { sigma1, sigma3 },
+                ramp_time: probe.hold_time,
+                relax: true,
+            });
+        }
+        s
+    }
+}
+
+/// The paper's programme over several samples (Sec. IV: "the average over five different samples
+/// of 10 × 10 particles"): for every seed, a probe (the scene's `[probe]`, or its defaults) at
+/// every (p, q = r·p) with p from `pressures` and r from `q_over_p`, and a failure search at every
+/// pressure of `failure_pressures`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StudySpec {
+    pub seeds: Vec<u64>,
+    /// Probe pressures, σ/k_n.
+    pub pressures: Vec<Real>,
+    pub q_over_p: Vec<Real>,
+    /// Failure-search pressures, σ/k_n (may be empty).
+    pub failure_pressures: Vec<Real>,
+    pub failure_tolerance: Real,
+    /// Ramp time of each drive stage, t0.
+    pub ramp_time: Real,
+}
+
+/// The stages that drive a fresh sample to (p, q) (σ/k_n): isotropic compression to p − q, then
+/// axial loading to p + q (Sec. III B, step 1). For q = 0 the second stage is left out.
+pub fn drive_stages(p: Real, q: Real, ramp_time: Real) -> Vec<Stage> {
+    let mut stages = vec![Stage {
+        name: "isotropic compression".into(),
+        kind: StageKind::Isotropic { pressure: p - q },
+        ramp_time,
+        relax: true,
+    }];
+    if q > 0.0 {
+        stages.push(Stage {
+            name: "axial loading".into(),
+            kind: StageKind::Axial { sigma1: p + q },
+            ramp_time,
+            relax: true,
+        });
+    }
+    stages
+}
+
 /// One thing wrong with a scene: the dotted key, its value and what would be allowed.
 /// Displayed as `material.mu = -0.1: allowed μ ≥ 0`.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -525,6 +669,31 @@ impl Scene {
                 state: Some(self.recording.state.spelling()),
                 checkpoint: Some(self.recording.checkpoint.spelling()),
             },
+            probe: self.probe.map(|p| RawProbe {
+                directions: i64::from(p.directions),
+                magnitude: p.magnitude,
+                ramp_time: p.ramp_time,
+                hold_time: p.hold_time,
+                noise: p.noise,
+            }),
+            failure: self.failure.as_ref().map(|f| RawFailure {
+                pressures: f.pressures.iter().map(|&p| m.mpa(p)).collect(),
+                tolerance: f.tolerance,
+                q_over_p_max: f.q_over_p_max,
+                ramp_time: f.ramp_time,
+            }),
+            study: self.study.as_ref().map(|st| RawStudy {
+                seeds: st
+                    .seeds
+                    .iter()
+                    .map(|&x| i64::try_from(x).unwrap_or(i64::MAX))
+                    .collect(),
+                pressures: st.pressures.iter().map(|&p| m.mpa(p)).collect(),
+                q_over_p: st.q_over_p.clone(),
+                failure_pressures: st.failure_pressures.iter().map(|&p| m.mpa(p)).collect(),
+                failure_tolerance: st.failure_tolerance,
+                ramp_time: st.ramp_time,
+            }),
         };
         // Every field is a number, bool, string or table: serialisation cannot fail.
         toml::to_string(&raw).expect("a resolved scene serialises to TOML")
@@ -552,6 +721,79 @@ struct RawScene<S> {
     output: RawOutput,
     #[serde(default)]
     recording: RawRecording,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    probe: Option<RawProbe>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    failure: Option<RawFailure>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    study: Option<RawStudy>,
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct RawStudy {
+    seeds: Vec<i64>,
+    /// MPa.
+    pressures: Vec<f64>,
+    q_over_p: Vec<f64>,
+    #[serde(default)]
+    failure_pressures: Vec<f64>,
+    #[serde(default = "default_study_failure_tolerance")]
+    failure_tolerance: f64,
+    #[serde(default = "default_ramp_time")]
+    ramp_time: f64,
+}
+
+fn default_study_failure_tolerance() -> f64 {
+    0.02
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+struct RawProbe {
+    directions: i64,
+    magnitude: f64,
+    ramp_time: f64,
+    hold_time: f64,
+    noise: bool,
+}
+
+impl Default for RawProbe {
+    fn default() -> Self {
+        let p = Probe::default();
+        RawProbe {
+            directions: i64::from(p.directions),
+            magnitude: p.magnitude,
+            ramp_time: p.ramp_time,
+            hold_time: p.hold_time,
+            noise: p.noise,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct RawFailure {
+    /// MPa.
+    pressures: Vec<f64>,
+    #[serde(default = "default_failure_tolerance")]
+    tolerance: f64,
+    #[serde(default = "default_q_over_p_max")]
+    q_over_p_max: f64,
+    #[serde(default = "default_ramp_time")]
+    ramp_time: f64,
+}
+
+fn default_failure_tolerance() -> f64 {
+    0.01
+}
+
+fn default_q_over_p_max() -> f64 {
+    1.0
+}
+
+fn default_ramp_time() -> f64 {
+    DEFAULT_RAMP_TIME
 }
 
 impl RawScene<toml::Spanned<toml::Table>> {
@@ -582,6 +824,9 @@ impl RawScene<toml::Spanned<toml::Table>> {
             stages,
             output: self.output,
             recording: self.recording,
+            probe: self.probe,
+            failure: self.failure,
+            study: self.study,
         })
     }
 }
@@ -1024,8 +1269,43 @@ impl RawScene<RawStage> {
         let sample = validate_sample(&mut check, &self.sample);
         let material = validate_material(&mut check, &self.material);
         let numerics = validate_numerics(&mut check, &self.numerics);
-        let stages = validate_stages(&mut check, self.stages, &self.material);
+        let failure = self
+            .failure
+            .as_ref()
+            .map(|f| validate_failure(&mut check, f, &self.material));
+        let study = self
+            .study
+            .as_ref()
+            .map(|st| validate_study(&mut check, st, &self.material));
+        let stages = if failure.is_some() || study.is_some() {
+            if !self.stages.is_empty() {
+                check.push(
+                    "stages",
+                    format!("{} [[stages]] tables", self.stages.len()),
+                    "no [[stages]] in a scene with [failure] or [study]: each run makes its own \
+                     (isotropic compression to p − q, axial loading to p + q)",
+                );
+            }
+            Vec::new()
+        } else {
+            validate_stages(&mut check, self.stages, &self.material)
+        };
         let recording = validate_recording(&mut check, &self.recording);
+        let probe = self.probe.as_ref().map(|p| validate_probe(&mut check, p));
+        if study.is_some() && failure.is_some() {
+            check.push(
+                "failure",
+                "[failure] and [study]",
+                "the study's own failure searches (study.failure_pressures) instead of [failure]",
+            );
+        }
+        if probe.is_some() && failure.is_some() {
+            check.push(
+                "probe",
+                "[probe] and [failure]",
+                "one of the two protocols per scene",
+            );
+        }
 
         let path = match self.output.path {
             Some(p) if p.is_empty() => {
@@ -1052,9 +1332,154 @@ impl RawScene<RawStage> {
             stages,
             output: Output { path },
             recording,
+            probe,
+            failure,
+            study,
             source: source.to_string(),
             origin: origin.to_string(),
         })
+    }
+}
+
+fn validate_probe(check: &mut Checker, raw: &RawProbe) -> Probe {
+    Probe {
+        directions: check.count("probe.directions", raw.directions, "directions ≥ 1"),
+        magnitude: check.real(
+            "probe.magnitude",
+            raw.magnitude,
+            |x| x > 0.0 && x <= 0.1,
+            "0 < |dσ|/p ≤ 0.1 (an increment, not a new stress state)",
+        ),
+        ramp_time: check.positive("probe.ramp_time", raw.ramp_time, "ramp_time > 0 (t0)"),
+        hold_time: check.positive("probe.hold_time", raw.hold_time, "hold_time > 0 (t0)"),
+        noise: raw.noise,
+    }
+}
+
+fn validate_failure(
+    check: &mut Checker,
+    raw: &RawFailure,
+    material: &RawMaterial,
+) -> FailureSearch {
+    let k_n = (material.k_n.is_finite() && material.k_n > 0.0).then_some(material.k_n);
+    let q_over_p_max = check.real(
+        "failure.q_over_p_max",
+        raw.q_over_p_max,
+        |x| x > 0.0 && x <= 1.0,
+        "0 < q/p ≤ 1 (q = p means σ3 = 0; the membrane cannot pull)",
+    );
+    if raw.pressures.is_empty() {
+        check.push(
+            "failure.pressures",
+            "[]",
+            "at least one pressure p > 0 (MPa)",
+        );
+    }
+    let mut pressures = Vec::with_capacity(raw.pressures.len());
+    for (k, &p) in raw.pressures.iter().enumerate() {
+        let key = format!("failure.pressures[{k}]");
+        if !(p.is_finite() && p > 0.0) {
+            check.push(&key, format!("{} MPa", format_real(p)), "p > 0 (MPa)");
+            continue;
+        }
+        // The largest stress of the search is σ1 = p + q_max.
+        let top = p * (1.0 + q_over_p_max.clamp(0.0, 1.0));
+        check_stress(
+            check,
+            &format!("{key} · (1 + failure.q_over_p_max), the largest σ1 of the search,"),
+            top,
+            k_n,
+            material.allow_large_overlap,
+        );
+        pressures.push(k_n.map_or(0.0, |k_n| p / k_n));
+    }
+    if pressures.windows(2).any(|w| w[1] <= w[0]) {
+        check.push(
+            "failure.pressures",
+            format!("{:?}", raw.pressures),
+            "pressures in ascending order without repeats",
+        );
+    }
+    FailureSearch {
+        pressures,
+        tolerance: check.real(
+            "failure.tolerance",
+            raw.tolerance,
+            |x| x > 0.0 && x < 1.0,
+            "0 < tolerance < 1 (units of p)",
+        ),
+        q_over_p_max,
+        ramp_time: check.positive("failure.ramp_time", raw.ramp_time, "ramp_time > 0 (t0)"),
+    }
+}
+
+fn validate_study(check: &mut Checker, raw: &RawStudy, material: &RawMaterial) -> StudySpec {
+    let k_n = (material.k_n.is_finite() && material.k_n > 0.0).then_some(material.k_n);
+    let mut seeds = Vec::new();
+    if raw.seeds.is_empty() {
+        check.push("study.seeds", "[]", "at least one seed ≥ 0");
+    }
+    for (k, &seed) in raw.seeds.iter().enumerate() {
+        match u64::try_from(seed) {
+            Ok(s) if !seeds.contains(&s) => seeds.push(s),
+            Ok(_) => check.push(format!("study.seeds[{k}]"), seed.to_string(), "no repeats"),
+            Err(_) => check.push(format!("study.seeds[{k}]"), seed.to_string(), "seed ≥ 0"),
+        }
+    }
+    let mut q_over_p = Vec::new();
+    if raw.q_over_p.is_empty() {
+        check.push("study.q_over_p", "[]", "at least one ratio 0 ≤ q/p < 1");
+    }
+    for (k, &r) in raw.q_over_p.iter().enumerate() {
+        q_over_p.push(check.real(
+            &format!("study.q_over_p[{k}]"),
+            r,
+            |x| (0.0..1.0).contains(&x),
+            "0 ≤ q/p < 1",
+        ));
+    }
+    let top = q_over_p.iter().copied().fold(0.0, Real::max);
+    let mut pressures = |key: &str, list: &[f64], top: Real, required: bool| -> Vec<Real> {
+        if required && list.is_empty() {
+            check.push(key, "[]", "at least one pressure p > 0 (MPa)");
+        }
+        let mut out = Vec::new();
+        for (k, &p) in list.iter().enumerate() {
+            let key = format!("{key}[{k}]");
+            if !(p.is_finite() && p > 0.0) {
+                check.push(&key, format!("{} MPa", format_real(p)), "p > 0 (MPa)");
+                continue;
+            }
+            check_stress(
+                check,
+                &format!("{key} · (1 + q/p), the largest σ1 it reaches,"),
+                p * (1.0 + top),
+                k_n,
+                material.allow_large_overlap,
+            );
+            out.push(k_n.map_or(0.0, |k_n| p / k_n));
+        }
+        out
+    };
+    let probe_pressures = pressures("study.pressures", &raw.pressures, top, true);
+    let failure_pressures = pressures(
+        "study.failure_pressures",
+        &raw.failure_pressures,
+        1.0,
+        false,
+    );
+    StudySpec {
+        seeds,
+        pressures: probe_pressures,
+        q_over_p,
+        failure_pressures,
+        failure_tolerance: check.real(
+            "study.failure_tolerance",
+            raw.failure_tolerance,
+            |x| x > 0.0 && x < 1.0,
+            "0 < tolerance < 1 (units of p)",
+        ),
+        ramp_time: check.positive("study.ramp_time", raw.ramp_time, "ramp_time > 0 (t0)"),
     }
 }
 

@@ -4,14 +4,20 @@ use std::process::ExitCode;
 
 use crate::cli::{Cli, Command};
 
+mod analyze;
+mod failure;
 mod info;
+mod probe;
 mod run;
 mod sample;
+mod study;
 
 pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Sample(args) => sample::run(&args, cli.quiet),
         Command::Run(args) => run::run(&args, cli.quiet),
         Command::Info(args) => info::run(&args, cli.quiet),
+        Command::Analyze(args) => analyze::run(&args, cli.quiet),
+        Command::Study(cmd) => study::run(cmd, cli.quiet),
     }
 }

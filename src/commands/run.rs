@@ -3,41 +3,26 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Duration;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
-use polypack::protocol::capture::{self, RecordingObserver};
+use polypack::protocol::execute::{Options, execute};
+use polypack::protocol::probe::Direction;
 use polypack::protocol::{Observer, Progress, Run, RunSummary, StageOutcome, StageReport};
 use polypack::record::{Recording, proto, topic};
 use polypack::scene::Scene;
 
 use crate::cli::RunArgs;
 
-/// The command line's observer: progress on stderr, and the recording if there is one.
-struct Display<'r> {
+/// The command line's observer: progress on stderr.
+struct Display {
     bar: Option<ProgressBar>,
-    recording: Option<&'r mut RecordingObserver>,
 }
 
-impl Observer for Display<'_> {
-    fn halt(&self) -> Option<String> {
-        self.recording.as_deref().and_then(|r| r.halt())
-    }
-
-    fn stage_start(&mut self, run: &Run<'_>, stage: usize) {
-        if let Some(r) = self.recording.as_deref_mut() {
-            r.stage_start(run, stage);
-        }
-    }
-
-    fn step(&mut self, run: &Run<'_>) {
-        if let Some(r) = self.recording.as_deref_mut() {
-            r.step(run);
-        }
-    }
-
+impl Observer for Display {
     fn progress(&mut self, p: &Progress<'_>) {
         if let Some(bar) = &self.bar {
             bar.set_message(format!(
@@ -55,23 +40,29 @@ impl Observer for Display<'_> {
         }
     }
 
-    fn stage_end(&mut self, run: &Run<'_>, r: &StageReport) {
-        if let Some(rec) = self.recording.as_deref_mut() {
-            rec.stage_end(run, r);
-        }
-        let line = format!(
-            "stage {} {}: {} after {} steps ({:.1} s)",
-            r.index + 1,
-            r.name,
-            r.outcome.label(),
-            r.steps,
-            r.wall.as_secs_f64()
-        );
-        match &self.bar {
-            Some(bar) => bar.println(line),
-            None => {}
+    fn stage_end(&mut self, _run: &Run<'_>, r: &StageReport) {
+        if let Some(bar) = &self.bar {
+            bar.suspend(|| {
+                eprintln!(
+                    "stage {} {}: {} after {} steps ({:.1} s)",
+                    r.index + 1,
+                    r.name,
+                    r.outcome.label(),
+                    r.steps,
+                    r.wall.as_secs_f64()
+                )
+            });
         }
     }
+}
+
+fn spinner(quiet: bool, template: &str) -> Option<ProgressBar> {
+    (!quiet).then(|| {
+        let bar = ProgressBar::new_spinner();
+        bar.set_style(ProgressStyle::with_template(template).expect("a valid template"));
+        bar.enable_steady_tick(Duration::from_millis(200));
+        bar
+    })
 }
 
 pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
@@ -86,6 +77,17 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             anyhow::bail!("give a scene file, or --resume REC.mcap to continue a recording")
         }
     };
+    if scene.study.is_some() {
+        anyhow::bail!(
+            "{} is a study (it has a [study] table): run it with `polypack study run {}`",
+            scene.origin,
+            scene.origin
+        );
+    }
+    if scene.failure.is_some() && resume.is_some() {
+        anyhow::bail!("--resume is not supported for a failure search: run the scene again");
+    }
+    let scene = scene.with_probe_hold();
     let out_dir: Option<PathBuf> = args.out.clone().or_else(|| {
         let base = scene.output.path.clone()?;
         Some(match &resume {
@@ -97,87 +99,97 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the output directory {}", dir.display()))?;
     }
-    let bar = (!quiet).then(|| {
-        let bar = ProgressBar::new_spinner();
-        bar.set_style(
-            ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}")
-                .expect("a valid template"),
-        );
-        bar.enable_steady_tick(Duration::from_millis(200));
-        bar
-    });
-    let mut run = Run::new(&scene)?;
-    let mut recording = match &out_dir {
-        Some(dir) => {
-            let path = dir.join(&scene.recording.file);
-            let mut extra = std::collections::BTreeMap::new();
-            if let Some(r) = &resume {
-                extra.insert("resumed_from".into(), r.source.clone());
-                extra.insert("resumed_at_time".into(), format!("{}", r.checkpoint.time));
-            }
-            let mut rec = RecordingObserver::create(&path, &scene, extra)
-                .with_context(|| format!("cannot start the recording {}", path.display()))?;
-            rec.start(&run);
-            Some((rec, path))
+    let mut metadata = std::collections::BTreeMap::new();
+    if let Some(r) = &resume {
+        metadata.insert("resumed_from".into(), r.source.clone());
+        metadata.insert("resumed_at_time".into(), format!("{}", r.checkpoint.time));
+    }
+    let bar = spinner(quiet, "{spinner} [{elapsed_precise}] {msg}");
+    let mut display = Display { bar: bar.clone() };
+    let directions_done = AtomicUsize::new(0);
+    let directions = scene
+        .probe
+        .map_or(0, |p| p.directions as usize + usize::from(p.noise));
+    let on_direction = |_: &Direction| {
+        let k = directions_done.fetch_add(1, Ordering::Relaxed) + 1;
+        if let Some(bar) = &bar {
+            bar.set_message(format!("probe: {k}/{directions} directions done"));
         }
-        None => None,
     };
-    let first = match &resume {
-        Some(r) => capture::restore_checkpoint(&mut run, &r.checkpoint)
-            .map_err(|e| anyhow::anyhow!("cannot resume from {}: {e}", r.source))?,
-        None => 0,
-    };
-    let result = {
-        let mut display = Display {
-            bar,
-            recording: recording.as_mut().map(|(r, _)| r),
-        };
-        let result = match &resume {
-            Some(_) => run.run_from(first, &mut display),
-            None => run.run_all(&mut display),
-        };
-        if let Some(bar) = &display.bar {
-            bar.finish_and_clear();
+    let k_n = scene.material.k_n_mpa;
+    let on_trial = |t: &proto::FailureTrial| {
+        if let Some(bar) = &bar {
+            bar.suspend(|| {
+                eprintln!(
+                    "p = {:.4} MPa, q = {:.4} MPa (q/p = {:.4}): {}",
+                    t.p * k_n,
+                    t.q * k_n,
+                    t.q / t.p,
+                    if t.stable { "stable" } else { &t.outcome }
+                )
+            });
         }
-        result
     };
-    let summary = match result {
-        Ok(s) => s,
+    let started = Instant::now();
+    let result = execute(
+        &scene,
+        Options {
+            recording: out_dir.as_ref().map(|d| d.join(&scene.recording.file)),
+            metadata,
+            resume: resume.as_ref().map(|r| &r.checkpoint),
+            observer: Some(&mut display),
+            on_probe_direction: Some(&on_direction),
+            on_failure_trial: Some(&on_trial),
+        },
+    );
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    let done = match result {
+        Ok(done) => done,
         Err(err) => {
-            // Close the recording cleanly up to the failure, with the reason as its last event.
-            if let Some((mut rec, path)) = recording {
-                let stage = run.cursor().map_or(0, |c| c.stage);
-                rec.error_event(&run, stage, err.to_string());
-                match rec.finish(&run, "stopped by an error".into()) {
-                    Ok(_) => eprintln!("recording closed: {}", path.display()),
-                    Err(e) => eprintln!("recording {}: {e}", path.display()),
-                }
+            if let Some(dir) = &out_dir {
+                eprintln!(
+                    "recording closed: {}",
+                    dir.join(&scene.recording.file).display()
+                );
             }
             return Err(err.into());
         }
     };
-    let table = summary_table(&scene, &summary);
-    print!("{table}");
-    if let Some(dir) = &out_dir {
-        write_file(&dir.join("summary.txt"), &table)?;
-        write_file(&dir.join("stages.csv"), &stages_csv(&scene, &summary))?;
-    }
-    if let Some((rec, path)) = recording {
-        let outcome = summary
-            .stages
-            .last()
-            .map_or("no stage", |s| s.outcome.label());
-        let stats = rec
-            .finish(&run, format!("run ended: last stage {outcome}"))
-            .with_context(|| format!("cannot finish the recording {}", path.display()))?;
-        if !quiet {
-            eprintln!(
-                "recording {}: {} messages, {:.1} MB",
-                path.display(),
-                stats.messages,
-                stats.file_bytes as f64 / 1e6
-            );
+    let wall = started.elapsed();
+    let write = |name: &str, text: &str| -> anyhow::Result<()> {
+        match &out_dir {
+            Some(dir) => write_file(&dir.join(name), text),
+            None => Ok(()),
         }
+    };
+    if let Some(summary) = &done.summary {
+        let table = summary_table(&scene, summary);
+        print!("{table}");
+        write("summary.txt", &table)?;
+        write("stages.csv", &stages_csv(&scene, summary))?;
+    }
+    if let Some(states) = &done.probe {
+        let text = super::probe::summary(states, &scene, wall)?;
+        print!("{text}");
+        write("probe.txt", &text)?;
+    }
+    if let Some(why) = &done.probe_skipped {
+        eprintln!("probe skipped: {why} (see the table)");
+    }
+    if let (Some(bisections), Some(search)) = (&done.failure, &scene.failure) {
+        let text = super::failure::summary(bisections, search, k_n, wall);
+        print!("{text}");
+        write("failure.txt", &text)?;
+    }
+    if let (Some((path, stats)), false) = (&done.recording, quiet) {
+        eprintln!(
+            "recording {}: {} messages, {:.1} MB",
+            path.display(),
+            stats.messages,
+            stats.file_bytes as f64 / 1e6
+        );
     }
     if let (Some(dir), false) = (&out_dir, quiet) {
         eprintln!("results written to {}", dir.display());

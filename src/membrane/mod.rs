@@ -32,6 +32,7 @@ pub use forces::{BoundaryLoad, Segment, SegmentKind, boundary_loads, boundary_lo
 pub use refine::{bending_angle, membrane_vertices};
 pub use strain::{
     average_displacement_gradient, axial_strain, enclosed_area, extents, lateral_strain,
+    material_displacement_gradient,
 };
 
 use crate::math::{Isometry, Point, Real};

@@ -33,6 +33,25 @@ pub fn average_displacement_gradient(reference: &[Point], current: &[Point]) -> 
     sum / enclosed_area(reference)
 }
 
+/// The average displacement gradient of material points (each fixed in a particle's body frame)
+/// between two states of the packing given by their particle poses: the membrane's points of
+/// one state placed in `from` and in `to`, then [`average_displacement_gradient`]. This is how a
+/// strain increment between any two states is measured (Eq. (6) from its diagonal), live and on
+/// replay alike.
+pub fn material_displacement_gradient(
+    points: &[super::MaterialPoint],
+    from: &[crate::math::Isometry],
+    to: &[crate::math::Isometry],
+) -> Matrix2<Real> {
+    let place = |poses: &[crate::math::Isometry]| -> Vec<Point> {
+        points
+            .iter()
+            .map(|m| poses[m.particle as usize] * m.body)
+            .collect()
+    };
+    average_displacement_gradient(&place(from), &place(to))
+}
+
 /// ε1 = G_yy, the axial (vertical) strain.
 pub fn axial_strain(gradient: &Matrix2<Real>) -> Real {
     gradient[(1, 1)]

@@ -390,7 +390,9 @@ impl RecordingObserver {
         })
     }
 
-    fn log(&mut self, topic: &'static str, time: Real, frame: Frame) {
+    /// Logs one frame on `topic` at simulated time `time` (protocols use it for their own
+    /// topics, e.g. `/probe`); a write error is kept and reported by [`Self::error`].
+    pub fn log(&mut self, topic: &'static str, time: Real, frame: Frame) {
         if self.error.is_some() {
             return;
         }
@@ -558,7 +560,7 @@ impl Observer for RecordingObserver {
 }
 
 /// The end state of a stage, labelled with that stage (the cursor is gone by then).
-fn state_frame_at_end(run: &Run<'_>, r: &StageReport, relaxed: bool) -> proto::SampleState {
+pub fn state_frame_at_end(run: &Run<'_>, r: &StageReport, relaxed: bool) -> proto::SampleState {
     let mut s = state_frame(run, &r.end, relaxed);
     s.stage = r.index as u32;
     s.stage_name = r.name.clone();

@@ -2,8 +2,11 @@
 //! (Sec. III B), the membrane as the engine's loading, and what is measured on the way.
 
 pub mod capture;
+pub mod execute;
+pub mod failure;
 pub mod loading;
 pub mod measure;
+pub mod probe;
 pub mod runner;
 
 pub use loading::MembraneLoading;

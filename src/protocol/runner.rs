@@ -158,7 +158,7 @@ pub enum RunError {
         name: String,
         reason: String,
     },
-    #[error("stage {stage} ({name}): {source}")]
+    #[error("stage {stage} ({name})")]
     Dynamics {
         stage: usize,
         name: String,

@@ -1,4 +1,4 @@
-//! What can be recorded: the seven message types, the topics that carry them, and [`Frame`], the
+//! What can be recorded: the nine message types, the topics that carry them, and [`Frame`], the
 //! owned message handed to the recorder thread.
 
 use prost::Message;
@@ -24,9 +24,15 @@ pub mod topic {
     pub const EVENTS: &str = "/events";
     /// [`proto::Checkpoint`](crate::record::proto::Checkpoint): enough to resume bit-identically.
     pub const CHECKPOINT: &str = "/checkpoint";
+    /// [`proto::ProbeState`](crate::record::proto::ProbeState): relaxed states of a load–unload
+    /// probe (Sec. III B), in direction order.
+    pub const PROBE: &str = "/probe";
+    /// [`proto::FailureTrial`](crate::record::proto::FailureTrial): trials of the failure-surface
+    /// bisection (Sec. IV A).
+    pub const FAILURE: &str = "/failure";
 
     /// Every topic with its message type, in the order `polypack info` lists them.
-    pub const ALL: [(&str, FrameKind); 7] = [
+    pub const ALL: [(&str, FrameKind); 9] = [
         (SAMPLE, FrameKind::Sample),
         (PARTICLES, FrameKind::Particles),
         (CONTACTS, FrameKind::Contacts),
@@ -34,6 +40,8 @@ pub mod topic {
         (STATE, FrameKind::State),
         (EVENTS, FrameKind::Event),
         (CHECKPOINT, FrameKind::Checkpoint),
+        (PROBE, FrameKind::Probe),
+        (FAILURE, FrameKind::Trial),
     ];
 
     /// The message type a standard topic carries; `None` for any other topic name.
@@ -52,10 +60,12 @@ pub enum FrameKind {
     State,
     Event,
     Checkpoint,
+    Probe,
+    Trial,
 }
 
 impl FrameKind {
-    pub const ALL: [FrameKind; 7] = [
+    pub const ALL: [FrameKind; 9] = [
         FrameKind::Sample,
         FrameKind::Particles,
         FrameKind::Contacts,
@@ -63,6 +73,8 @@ impl FrameKind {
         FrameKind::State,
         FrameKind::Event,
         FrameKind::Checkpoint,
+        FrameKind::Probe,
+        FrameKind::Trial,
     ];
 
     /// The fully qualified protobuf message name: the MCAP schema name.
@@ -75,6 +87,8 @@ impl FrameKind {
             FrameKind::State => "polypack.v1.SampleState",
             FrameKind::Event => "polypack.v1.Event",
             FrameKind::Checkpoint => "polypack.v1.Checkpoint",
+            FrameKind::Probe => "polypack.v1.ProbeState",
+            FrameKind::Trial => "polypack.v1.FailureTrial",
         }
     }
 
@@ -94,6 +108,8 @@ pub enum Frame {
     State(proto::SampleState),
     Event(proto::Event),
     Checkpoint(Box<proto::Checkpoint>),
+    Probe(Box<proto::ProbeState>),
+    Trial(Box<proto::FailureTrial>),
 }
 
 impl Frame {
@@ -106,6 +122,8 @@ impl Frame {
             Frame::State(_) => FrameKind::State,
             Frame::Event(_) => FrameKind::Event,
             Frame::Checkpoint(_) => FrameKind::Checkpoint,
+            Frame::Probe(_) => FrameKind::Probe,
+            Frame::Trial(_) => FrameKind::Trial,
         }
     }
 
@@ -120,6 +138,8 @@ impl Frame {
             Frame::State(m) => m.encode(buf),
             Frame::Event(m) => m.encode(buf),
             Frame::Checkpoint(m) => m.encode(buf),
+            Frame::Probe(m) => m.encode(buf),
+            Frame::Trial(m) => m.encode(buf),
         };
         result.expect("a Vec grows to fit any message");
     }
@@ -133,6 +153,8 @@ impl Frame {
             FrameKind::State => Frame::State(proto::SampleState::decode(bytes)?),
             FrameKind::Event => Frame::Event(proto::Event::decode(bytes)?),
             FrameKind::Checkpoint => Frame::Checkpoint(Box::new(proto::Checkpoint::decode(bytes)?)),
+            FrameKind::Probe => Frame::Probe(Box::new(proto::ProbeState::decode(bytes)?)),
+            FrameKind::Trial => Frame::Trial(Box::new(proto::FailureTrial::decode(bytes)?)),
         })
     }
 }
@@ -196,6 +218,14 @@ mod tests {
         assert_eq!(
             FrameKind::Checkpoint.schema_name(),
             proto::Checkpoint::full_name()
+        );
+        assert_eq!(
+            FrameKind::Probe.schema_name(),
+            proto::ProbeState::full_name()
+        );
+        assert_eq!(
+            FrameKind::Trial.schema_name(),
+            proto::FailureTrial::full_name()
         );
         for kind in FrameKind::ALL {
             assert_eq!(FrameKind::from_schema_name(kind.schema_name()), Some(kind));

@@ -1,0 +1,144 @@
+//! One pass over a recording: every recorded state replayed ([`super::state`]), the probe
+//! envelope if the run had one, the failure surface if it searched one. Streams the file: only
+//! the latest frame of each raw topic is kept until the `/state` of its step arrives.
+
+use serde::Serialize;
+
+use crate::record::{Frame, RecordError, Recording, proto, topic};
+
+use super::envelope::{Envelope, EnvelopeAnalysis};
+use super::fabric::tiling_coordination;
+use super::failure::{FailureSurface, surface};
+use super::probe::{Increment, ProbeDataError, envelope};
+use super::state::{StateAnalysis, analyse_state};
+
+/// Histogram bins of N(φ) (10° each).
+pub const NORMAL_BINS: usize = 36;
+
+/// Why a recording cannot be analysed.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalysisError {
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error(
+        "{path} has no /sample message, which every analysis needs (it is written at t = 0 by \
+         every polypack run; is this a polypack recording?)"
+    )]
+    NoSample { path: String },
+    #[error(transparent)]
+    Probe(#[from] ProbeDataError),
+}
+
+/// Everything the analysis found in one recording.
+#[derive(Debug, Serialize)]
+pub struct RecordingAnalysis {
+    pub path: String,
+    pub k_n_mpa: f64,
+    pub particles: usize,
+    pub seed: u64,
+    /// N0 of the tiling.
+    pub n0: f64,
+    pub states: Vec<StateAnalysis>,
+    #[serde(skip)]
+    pub envelope: Option<Envelope>,
+    pub probe: Option<EnvelopeAnalysis>,
+    #[serde(skip)]
+    pub increments: Vec<Increment>,
+    pub failure: Option<FailureSurface>,
+    /// What could not be computed, naming the topic and the scene setting that records it.
+    pub missing: Vec<String>,
+    /// The recording's truncation warning, if it was cut short.
+    pub truncated: Option<String>,
+}
+
+/// Reads and analyses `path`.
+pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisError> {
+    let rec = Recording::open(path)?;
+    let topics = [
+        topic::SAMPLE,
+        topic::PARTICLES,
+        topic::CONTACTS,
+        topic::MEMBRANE,
+        topic::STATE,
+        topic::PROBE,
+        topic::FAILURE,
+    ];
+    let mut sample: Option<proto::Sample> = None;
+    let mut n0 = 0.0;
+    let (mut particles, mut contacts, mut membrane): (
+        Option<proto::Particles>,
+        Option<proto::Contacts>,
+        Option<proto::Membrane>,
+    ) = (None, None, None);
+    let mut states = Vec::new();
+    let mut probe_states = Vec::new();
+    let mut trials = Vec::new();
+    let (mut seen_contacts, mut seen_state) = (false, false);
+    for item in rec.frames(&topics) {
+        match item?.frame {
+            Frame::Sample(s) => {
+                n0 = tiling_coordination(&s);
+                sample = Some(s);
+            }
+            Frame::Particles(p) => particles = Some(p),
+            Frame::Contacts(c) => {
+                seen_contacts = true;
+                contacts = Some(c);
+            }
+            Frame::Membrane(m) => membrane = Some(m),
+            Frame::State(s) => {
+                seen_state = true;
+                let smp = sample.as_ref().ok_or_else(|| AnalysisError::NoSample {
+                    path: path.display().to_string(),
+                })?;
+                let p = particles.as_ref().filter(|p| p.step == s.step);
+                let c = contacts.as_ref().filter(|c| c.step == s.step);
+                let m = membrane.as_ref().filter(|m| m.step == s.step);
+                states.push(analyse_state(&s, smp, n0, p, c, m, NORMAL_BINS));
+            }
+            Frame::Probe(p) => probe_states.push(*p),
+            Frame::Trial(t) => trials.push(*t),
+            _ => {}
+        }
+    }
+    let sample = sample.ok_or_else(|| AnalysisError::NoSample {
+        path: path.display().to_string(),
+    })?;
+    let k_n = sample.k_n_mpa;
+    let mut missing = Vec::new();
+    if !seen_state {
+        missing.push(
+            "no /state messages: stresses, strains and N against time need \
+             recording.state = \"relaxed\" or \"every N steps\""
+                .to_string(),
+        );
+    }
+    if !seen_contacts && probe_states.is_empty() {
+        missing.push(
+            "no /contacts messages: N(φ), the fabric tensor and the replayed Love stress need \
+             recording.contacts = \"relaxed\" or \"every N steps\""
+                .to_string(),
+        );
+    }
+    let (envelope_data, probe, increments) = if probe_states.is_empty() {
+        (None, None, Vec::new())
+    } else {
+        let (env, inc) = envelope(&probe_states)?;
+        let a = env.analyse();
+        (Some(env), Some(a), inc)
+    };
+    Ok(RecordingAnalysis {
+        path: path.display().to_string(),
+        k_n_mpa: k_n,
+        particles: sample.x.len(),
+        seed: sample.seed,
+        n0,
+        states,
+        envelope: envelope_data,
+        probe,
+        increments,
+        failure: (!trials.is_empty()).then(|| surface(&trials, k_n)),
+        missing,
+        truncated: rec.truncation().map(|t| t.to_string()),
+    })
+}

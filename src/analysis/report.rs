@@ -1,0 +1,94 @@
+//! Plain-text summaries of analysis results, in the paper's units (stresses and moduli in MPa,
+//! angles in degrees).
+
+use std::fmt::Write as _;
+
+use super::envelope::EnvelopeAnalysis;
+
+/// Degrees of an angle in radians.
+pub fn deg(rad: f64) -> f64 {
+    rad.to_degrees()
+}
+
+/// What a probe found at one stress state: E, ν, α by both routes, φ, ψ, h, the noise floor.
+pub fn envelope_summary(a: &EnvelopeAnalysis, k_n: f64) -> String {
+    let mut t = String::new();
+    let _ = writeln!(
+        t,
+        "stress state p = {:.4} MPa, q = {:.4} MPa (q/p = {:.3})",
+        a.p * k_n,
+        a.q * k_n,
+        a.q / a.p
+    );
+    match &a.elastic {
+        Some(el) => {
+            let ls = el.least_squares;
+            let _ = writeln!(
+                t,
+                "elastic (least squares, {} directions): E = {:.2} MPa, ν = {:.4}, α = {:.4}",
+                el.directions,
+                ls.e * k_n,
+                ls.nu,
+                ls.alpha
+            );
+            if let Some(f) = el.fourier {
+                let _ = writeln!(
+                    t,
+                    "elastic (Fourier, Eqs. (20)–(22)):     E = {:.2} MPa, ν = {:.4}, α = {:.4}",
+                    f.e * k_n,
+                    f.nu,
+                    f.alpha
+                );
+            }
+            let _ = writeln!(
+                t,
+                "elastic envelope: ellipse fit residual {:.2} %, |dε^e(θ+π) + dε^e(θ)| ≤ {} of max",
+                100.0 * el.ellipse_residual,
+                el.antisymmetry
+                    .map_or("n/a".into(), |x| format!("{:.2} %", 100.0 * x))
+            );
+        }
+        None => {
+            let _ = writeln!(t, "elastic: not enough complete directions");
+        }
+    }
+    match &a.plastic {
+        Some(p) => {
+            let _ = writeln!(
+                t,
+                "plastic (rank-one fit, {} directions): φ = {:.1}°, ψ = {:.1}°, h = {:.2} MPa (fit residual {:.1} %)",
+                p.fit_directions,
+                deg(p.phi),
+                deg(p.psi),
+                p.h * k_n,
+                100.0 * p.fit_residual
+            );
+            let _ = writeln!(
+                t,
+                "plastic (Eqs. (24)–(26) at the largest response): φ = {:.1}°, ψ = {:.1}°, h = {:.2} MPa",
+                deg(p.phi_at_max),
+                deg(p.psi_at_max),
+                p.h_at_max * k_n
+            );
+        }
+        None => {
+            let _ = writeln!(t, "plastic: no plastic response recorded");
+        }
+    }
+    if let Some(n) = &a.noise {
+        let _ = writeln!(
+            t,
+            "noise floor (|dσ| = 0): |dε| = {:.3e} = {:.2} % of the median response {:.3e}; |dε^p| = {:.3e} = {:.2} % of the median plastic {:.3e}",
+            n.d_eps,
+            100.0 * n.ratio,
+            n.median_d_eps,
+            n.d_eps_p,
+            100.0 * n.ratio_plastic,
+            n.median_d_eps_p
+        );
+    }
+    for (k, why) in &a.incomplete {
+        let _ = writeln!(t, "direction {k} incomplete: {why}");
+    }
+    t
+}

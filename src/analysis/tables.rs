@@ -1,0 +1,155 @@
+//! CSV tables of one recording's analysis (stresses in MPa, angles in degrees), and the
+//! replay-against-live comparison.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use super::recording::RecordingAnalysis;
+
+/// One row per recorded state.
+pub fn states_csv(a: &RecordingAnalysis) -> String {
+    let k = a.k_n_mpa;
+    let mut t = String::from(
+        "step,time,stage,stage_name,relaxed,sigma1_mpa,sigma3_mpa,p_mpa,q_mpa,q_over_p,eps1,eps3,\
+         coordination,damage,love_sigma1_mpa,love_sigma3_mpa,love_xy_mpa,void_ratio,\
+         fabric_phi0_deg,fabric_b_over_a,eq14_amplitude\n",
+    );
+    for s in &a.states {
+        let (phi0, ba, amp) = s
+            .fabric
+            .as_ref()
+            .map_or((f64::NAN, f64::NAN, f64::NAN), |f| {
+                (f.phi0.to_degrees(), f.b / f.a, f.eq14_amplitude.0)
+            });
+        let _ = writeln!(
+            t,
+            "{},{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            s.step,
+            s.time,
+            s.stage,
+            s.stage_name.replace('"', "'"),
+            s.relaxed,
+            s.sigma1 * k,
+            s.sigma3 * k,
+            s.p * k,
+            s.q * k,
+            if s.p > 0.0 { s.q / s.p } else { f64::NAN },
+            s.eps1,
+            s.eps3,
+            s.coordination,
+            s.damage,
+            s.love_live[0] * k,
+            s.love_live[1] * k,
+            s.love_live[2] * k,
+            s.void_ratio_live,
+            phi0,
+            ba,
+            amp
+        );
+    }
+    t
+}
+
+/// One row per probe direction: dσ, dε, dε^p, dε^e and the plastic profiles.
+pub fn envelope_csv(a: &RecordingAnalysis) -> Option<String> {
+    let env = a.envelope.as_ref()?;
+    let k = a.k_n_mpa;
+    let mut t = String::from(
+        "direction,theta_deg,dp_mpa,dq_mpa,d_eps_v,d_eps_gamma,d_eps_p_v,d_eps_p_gamma,\
+         d_eps_e_v,d_eps_e_gamma,loaded,unloaded\n",
+    );
+    let nan = nalgebra::Vector2::new(f64::NAN, f64::NAN);
+    for r in env.responses.iter().chain(env.noise.iter()) {
+        let (e, p, el) = (
+            r.d_eps.unwrap_or(nan),
+            r.d_eps_p.unwrap_or(nan),
+            r.d_eps_e().unwrap_or(nan),
+        );
+        let _ = writeln!(
+            t,
+            "{},{},{},{},{},{},{},{},{},{},\"{}\",\"{}\"",
+            r.index,
+            r.theta.to_degrees(),
+            r.d_sigma.x * k,
+            r.d_sigma.y * k,
+            e.x,
+            e.y,
+            p.x,
+            p.y,
+            el.x,
+            el.y,
+            r.loaded.replace('"', "'"),
+            r.unloaded.replace('"', "'")
+        );
+    }
+    Some(t)
+}
+
+/// One row per failure-search pressure.
+pub fn failure_csv(a: &RecordingAnalysis) -> Option<String> {
+    let s = a.failure.as_ref()?;
+    let mut t = String::from("p_mpa,q_stable_mpa,q_failed_mpa,q_c_mpa,q_c_over_p,trials\n");
+    let show = |x: Option<f64>| x.map_or(String::new(), |v| v.to_string());
+    for c in &s.points {
+        let _ = writeln!(
+            t,
+            "{},{},{},{},{},{}",
+            c.p,
+            show(c.q_stable),
+            show(c.q_failed),
+            show(c.q_c()),
+            show(c.q_c().map(|q| q / c.p)),
+            c.trials
+        );
+    }
+    Some(t)
+}
+
+/// How far the replayed values are from the live ones, over every state that could be replayed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct ReplayCheck {
+    /// States with the raw frames needed for each comparison.
+    pub love_states: usize,
+    pub coordination_states: usize,
+    pub increments: usize,
+    /// Largest |replayed − live|, relative to the largest |live| of the quantity.
+    pub love: f64,
+    pub void_ratio: f64,
+    pub coordination: f64,
+    pub increment: f64,
+}
+
+/// Compares every replayed quantity with the live one.
+pub fn replay_check(a: &RecordingAnalysis) -> ReplayCheck {
+    let mut c = ReplayCheck::default();
+    let rel = |d: f64, scale: f64| if scale > 0.0 { d / scale } else { d };
+    for s in &a.states {
+        if let Some(l) = s.love_replayed {
+            c.love_states += 1;
+            let scale = s.love_live.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            let d = (0..3)
+                .map(|k| (l[k] - s.love_live[k]).abs())
+                .fold(0.0, f64::max);
+            c.love = c.love.max(rel(d, scale));
+        }
+        if let Some(v) = s.void_ratio_replayed {
+            c.void_ratio = c
+                .void_ratio
+                .max(rel((v - s.void_ratio_live).abs(), s.void_ratio_live.abs()));
+        }
+        if let Some(n) = s.coordination_replayed {
+            c.coordination_states += 1;
+            c.coordination = c.coordination.max((n - s.coordination).abs());
+        }
+    }
+    for i in &a.increments {
+        c.increments += 1;
+        let scale = i.live.0.abs().max(i.live.1.abs());
+        let d = (i.replayed.0 - i.live.0)
+            .abs()
+            .max((i.replayed.1 - i.live.1).abs());
+        c.increment = c.increment.max(rel(d, scale));
+    }
+    c
+}

@@ -1,0 +1,154 @@
+//! `polypack study run|plan|task|merge`: a study as a plan of independent tasks.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use polypack::scene::Scene;
+use polypack::study::{self, Plan, report};
+
+use crate::cli::{StudyCommand, StudyRunArgs};
+
+fn study_dir(args: &StudyRunArgs, scene: &Scene) -> PathBuf {
+    args.out
+        .clone()
+        .or_else(|| scene.output.path.clone())
+        .unwrap_or_else(|| PathBuf::from("out/study"))
+}
+
+/// The plan of `args`, written to its directory; an existing manifest is reused when it is the
+/// same study, and refused when it is another.
+fn plan(args: &StudyRunArgs) -> anyhow::Result<(PathBuf, Plan)> {
+    let scene = Scene::from_path(&args.scene)?;
+    let dir = study_dir(args, &scene);
+    let plan = Plan::new(&scene)?;
+    if dir.join("manifest.json").is_file() {
+        let existing = Plan::read(&dir)?;
+        if existing.tasks != plan.tasks || existing.scene != plan.scene {
+            anyhow::bail!(
+                "{} already holds a different study (its manifest.json has another scene or \
+                 task list); choose another --out, or remove that directory to start over",
+                dir.display()
+            );
+        }
+        return Ok((dir, existing));
+    }
+    plan.write(&dir)?;
+    Ok((dir, plan))
+}
+
+fn merge(dir: &Path, plan: &Plan, quiet: bool) -> anyhow::Result<()> {
+    let r = report::merge(dir, plan)?;
+    let md = dir.join("report.md");
+    println!(
+        "{} probes, {} failure searches, {} fitted parameters; report {}",
+        r.probes.len(),
+        r.failures.len(),
+        r.fits.len(),
+        md.display()
+    );
+    for f in &r.fits {
+        println!(
+            "  {:<28} {:<10} = {:>12.5} ± {:.5} (per sample {:.5} ± {:.5}, n = {})",
+            f.equation, f.parameter, f.value, f.std_error, f.seed_mean, f.seed_std, f.seeds
+        );
+    }
+    if let Some((m, s, n)) = r.isotropy_limit {
+        println!("  isotropy limit q/p = {m:.4} (scatter {s:.4}, {n} samples)");
+    }
+    for why in &r.not_fitted {
+        println!("  not fitted: {why}");
+    }
+    if !r.pending.is_empty() && !quiet {
+        eprintln!("{} tasks are not done yet", r.pending.len());
+    }
+    Ok(())
+}
+
+pub fn run(cmd: StudyCommand, quiet: bool) -> anyhow::Result<ExitCode> {
+    match cmd {
+        StudyCommand::Plan(args) => {
+            let (dir, plan) = plan(&args)?;
+            for t in &plan.tasks {
+                let done = if study::is_done(&dir, t) {
+                    " (done)"
+                } else {
+                    ""
+                };
+                println!("{:>4} {}{done}", t.index, t.name);
+            }
+            println!(
+                "{} tasks, manifest {}",
+                plan.tasks.len(),
+                dir.join("manifest.json").display()
+            );
+        }
+        StudyCommand::Task(args) => {
+            let plan = Plan::read(&args.dir)?;
+            let ran = study::run_task(&args.dir, &plan, args.index)?;
+            let t = plan.task(args.index)?;
+            println!(
+                "task {} {}: {}",
+                t.index,
+                t.name,
+                if ran { "done" } else { "already done" }
+            );
+        }
+        StudyCommand::Merge(args) => {
+            let plan = Plan::read(&args.dir)?;
+            merge(&args.dir, &plan, quiet)?;
+        }
+        StudyCommand::Run(args) => {
+            let (dir, plan) = plan(&args)?;
+            let todo = plan
+                .tasks
+                .iter()
+                .filter(|t| !study::is_done(&dir, t))
+                .count();
+            if !quiet {
+                eprintln!(
+                    "study {}: {} tasks, {} to run ({} done before)",
+                    dir.display(),
+                    plan.tasks.len(),
+                    todo,
+                    plan.tasks.len() - todo
+                );
+            }
+            let bar = (!quiet).then(|| {
+                let bar = ProgressBar::new(plan.tasks.len() as u64);
+                bar.set_style(
+                    ProgressStyle::with_template(
+                        "{spinner} [{elapsed_precise}] tasks {pos}/{len} {msg}",
+                    )
+                    .expect("a valid template"),
+                );
+                bar.enable_steady_tick(Duration::from_millis(200));
+                bar
+            });
+            let started = Instant::now();
+            let done = |_: usize, _: usize, t: &study::Task| {
+                if let Some(bar) = &bar {
+                    bar.inc(1);
+                    bar.suspend(|| eprintln!("finished {}", t.name));
+                }
+            };
+            let result = study::run_local(&dir, &plan, &done);
+            if let Some(bar) = &bar {
+                bar.finish_and_clear();
+            }
+            let ran = result
+                .context("some study tasks failed (the others are kept; run again to retry)")?;
+            if !quiet {
+                eprintln!(
+                    "{ran} tasks run in {:.1} s",
+                    started.elapsed().as_secs_f64()
+                );
+            }
+            merge(&dir, &plan, quiet)?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

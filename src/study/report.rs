@@ -1,0 +1,772 @@
+//! The study's merge: every task's recording analysed ([`crate::analysis::recording`]), the
+//! per-state results tabulated, the paper's fits made with standard errors — Eq. (13) failure
+//! surface, Eq. (23) E(d), ν(d), α(d), Eq. (31) φ, ψ against q/p, Eq. (32) h(p, q) and the
+//! plastic limit of Eq. (33) — each also per sample, to show the sample-to-sample scatter, and
+//! one Markdown report with tables and figures.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::analysis::failure::{P0_MPA, surface};
+use crate::analysis::fit::{self, Fit, scatter};
+use crate::analysis::plot::{self, Chart, Series, Style};
+use crate::analysis::recording::analyse;
+use crate::record::proto;
+
+use super::{Plan, StudyError, TaskKind, is_done, task_recording};
+
+/// One probe's results (stresses and moduli in MPa, angles in degrees).
+#[derive(Clone, Debug, Serialize)]
+pub struct ProbeRow {
+    pub seed: u64,
+    pub p: f64,
+    pub q: f64,
+    pub q_over_p: f64,
+    pub coordination: f64,
+    pub damage: f64,
+    pub e: f64,
+    pub nu: f64,
+    pub alpha: f64,
+    pub e_fourier: f64,
+    pub nu_fourier: f64,
+    pub alpha_fourier: f64,
+    pub ellipse_residual: f64,
+    pub phi: f64,
+    pub psi: f64,
+    pub h: f64,
+    pub noise_ratio: f64,
+    pub incomplete: usize,
+}
+
+/// One failure search's bracket (MPa).
+#[derive(Clone, Debug, Serialize)]
+pub struct FailureRow {
+    pub seed: u64,
+    pub p: f64,
+    pub q_stable: Option<f64>,
+    pub q_failed: Option<f64>,
+    pub q_c: Option<f64>,
+}
+
+/// One fitted parameter: pooled over all samples with its standard error, and the scatter of
+/// the same fit made sample by sample.
+#[derive(Clone, Debug, Serialize)]
+pub struct FitRow {
+    pub equation: String,
+    pub parameter: String,
+    pub value: f64,
+    pub std_error: f64,
+    pub seed_mean: f64,
+    pub seed_std: f64,
+    pub seeds: usize,
+}
+
+/// The merged study.
+#[derive(Clone, Debug, Serialize)]
+pub struct StudyReport {
+    pub probes: Vec<ProbeRow>,
+    pub failures: Vec<FailureRow>,
+    pub fits: Vec<FitRow>,
+    /// Fits that could not be made, and why.
+    pub not_fitted: Vec<String>,
+    /// The isotropy limit (q/p below which the contact network does not change): mean and
+    /// scatter over samples of the midpoint between the last q/p with N unchanged and the
+    /// first with N lower.
+    pub isotropy_limit: Option<(f64, f64, usize)>,
+    /// Tasks not done yet.
+    pub pending: Vec<String>,
+    pub figures: Vec<PathBuf>,
+}
+
+fn finite(x: f64) -> f64 {
+    if x.is_finite() { x } else { f64::NAN }
+}
+
+/// Reads every done task's recording in `dir` and writes `dir/report.md` with its tables
+/// (CSV, JSON) and figures under `dir/report/`.
+pub fn merge(dir: &Path, plan: &Plan) -> Result<StudyReport, StudyError> {
+    let mut probes = Vec::new();
+    let mut failures = Vec::new();
+    let mut failed_trials: Vec<(f64, f64)> = Vec::new();
+    let mut pending = Vec::new();
+    let mut all_trials: Vec<(u64, Vec<proto::FailureTrial>)> = Vec::new();
+    let mut k_n = 160.0;
+    for task in &plan.tasks {
+        if !is_done(dir, task) {
+            pending.push(task.name.clone());
+            continue;
+        }
+        let path = task_recording(dir, task);
+        let a = analyse(&path).map_err(|e| StudyError::Task {
+            name: task.name.clone(),
+            message: e.to_string(),
+        })?;
+        k_n = a.k_n_mpa;
+        match task.kind {
+            TaskKind::Probe { seed, .. } => {
+                let Some(pa) = &a.probe else { continue };
+                let base = a.states.iter().rev().find(|s| s.relaxed);
+                let el = pa.elastic.as_ref();
+                let nan = f64::NAN;
+                probes.push(ProbeRow {
+                    seed,
+                    p: pa.p * k_n,
+                    q: pa.q * k_n,
+                    q_over_p: pa.q / pa.p,
+                    coordination: base.map_or(nan, |s| s.coordination),
+                    damage: base.map_or(nan, |s| s.damage),
+                    e: el.map_or(nan, |e| e.least_squares.e * k_n),
+                    nu: el.map_or(nan, |e| e.least_squares.nu),
+                    alpha: el.map_or(nan, |e| e.least_squares.alpha),
+                    e_fourier: el.and_then(|e| e.fourier).map_or(nan, |f| f.e * k_n),
+                    nu_fourier: el.and_then(|e| e.fourier).map_or(nan, |f| f.nu),
+                    alpha_fourier: el.and_then(|e| e.fourier).map_or(nan, |f| f.alpha),
+                    ellipse_residual: el.map_or(nan, |e| e.ellipse_residual),
+                    phi: pa.plastic.as_ref().map_or(nan, |p| p.phi.to_degrees()),
+                    psi: pa.plastic.as_ref().map_or(nan, |p| p.psi.to_degrees()),
+                    h: pa.plastic.as_ref().map_or(nan, |p| finite(p.h * k_n)),
+                    noise_ratio: pa.noise.as_ref().map_or(nan, |n| n.ratio),
+                    incomplete: pa.incomplete.len(),
+                });
+            }
+            TaskKind::Failure { seed, .. } => {
+                let trials = crate::record::Recording::open(&path)
+                    .map_err(|e| StudyError::Task {
+                        name: task.name.clone(),
+                        message: e.to_string(),
+                    })?
+                    .messages::<proto::FailureTrial>(crate::record::topic::FAILURE)
+                    .filter_map(Result::ok)
+                    .map(|(_, t)| t)
+                    .collect::<Vec<_>>();
+                for t in trials.iter().filter(|t| !t.stable) {
+                    failed_trials.push((t.p * k_n, t.q * k_n));
+                }
+                if let Some(s) = &a.failure {
+                    for c in &s.points {
+                        failures.push(FailureRow {
+                            seed,
+                            p: c.p,
+                            q_stable: c.q_stable,
+                            q_failed: c.q_failed,
+                            q_c: c.q_c(),
+                        });
+                    }
+                }
+                all_trials.push((seed, trials));
+            }
+        }
+    }
+    let mut fits = Vec::new();
+    let mut not_fitted = Vec::new();
+    let seeds: Vec<u64> = {
+        let mut s: Vec<u64> = probes
+            .iter()
+            .map(|r| r.seed)
+            .chain(failures.iter().map(|f| f.seed))
+            .collect();
+        s.sort_unstable();
+        s.dedup();
+        s
+    };
+
+    // Eq. (13), pooled and per seed.
+    let pooled: Vec<proto::FailureTrial> = all_trials
+        .iter()
+        .flat_map(|(_, t)| t.iter().cloned())
+        .collect();
+    if !pooled.is_empty() {
+        // Pooled: each (seed, p) bracket is one point; the surface() helper groups by pressure
+        // index, so give every (seed, p) its own index.
+        let mut relabelled = Vec::new();
+        for (k, (_, trials)) in all_trials.iter().enumerate() {
+            for t in trials {
+                let mut t = t.clone();
+                t.pressure_index = (k * 1000) as u32 + t.pressure_index;
+                relabelled.push(t);
+            }
+        }
+        let s = surface(&relabelled, k_n);
+        let per_seed: Vec<Option<Fit>> = seeds
+            .iter()
+            .map(|seed| {
+                let trials: Vec<proto::FailureTrial> = all_trials
+                    .iter()
+                    .filter(|(s, _)| s == seed)
+                    .enumerate()
+                    .flat_map(|(k, (_, t))| {
+                        t.iter().cloned().map(move |mut t| {
+                            t.pressure_index = (k * 1000) as u32 + t.pressure_index;
+                            t
+                        })
+                    })
+                    .collect();
+                surface(&trials, k_n).fit
+            })
+            .collect();
+        push_fit(
+            &mut fits,
+            &mut not_fitted,
+            "Eq. (13) failure surface",
+            s.fit.ok_or(s.fit_problem.unwrap_or_default()),
+            &per_seed,
+        );
+    }
+
+    // Eq. (23): E(d), α(d) linear, ν(d) quadratic.
+    let series = |f: &dyn Fn(&ProbeRow) -> (f64, f64), seed: Option<u64>| -> (Vec<f64>, Vec<f64>) {
+        probes
+            .iter()
+            .filter(|r| seed.is_none_or(|s| r.seed == s))
+            .map(f)
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .unzip()
+    };
+    type Pick = fn(&ProbeRow) -> (f64, f64);
+    let linear_fits: [(&str, Pick, usize, [&'static str; 3]); 5] = [
+        (
+            "Eq. (23) E(d) [MPa]",
+            |r| (r.damage, r.e),
+            1,
+            ["E(0)", "E'(0)", ""],
+        ),
+        (
+            "Eq. (23) α(d)",
+            |r| (r.damage, r.alpha),
+            1,
+            ["α(0)", "α'(0)", ""],
+        ),
+        (
+            "Eq. (23) ν(d)",
+            |r| (r.damage, r.nu),
+            2,
+            ["ν(0)", "ν'(0)", "ν''(0)/2"],
+        ),
+        (
+            "Eq. (31) φ(q/p) [°]",
+            |r| (r.q_over_p, r.phi),
+            1,
+            ["φ0", "φ0'", ""],
+        ),
+        (
+            "Eq. (31) ψ(q/p) [°]",
+            |r| (r.q_over_p, r.psi),
+            1,
+            ["ψ0", "ψ0'", ""],
+        ),
+    ];
+    for (name, pick, degree, names) in linear_fits {
+        let (x, y) = series(&pick, None);
+        let pooled = fit::polynomial(&x, &y, degree)
+            .map(|f| f.renamed(&names[..=degree]))
+            .map_err(|e| e.to_string());
+        let per_seed: Vec<Option<Fit>> = seeds
+            .iter()
+            .map(|&s| {
+                let (x, y) = series(&pick, Some(s));
+                fit::polynomial(&x, &y, degree)
+                    .ok()
+                    .map(|f| f.renamed(&names[..=degree]))
+            })
+            .collect();
+        push_fit(&mut fits, &mut not_fitted, name, pooled, &per_seed);
+    }
+    // Eq. (32): h(p, q).
+    let (mut hp, mut hq, mut hh) = (Vec::new(), Vec::new(), Vec::new());
+    for r in probes.iter().filter(|r| r.h.is_finite() && r.h > 0.0) {
+        hp.push(r.p);
+        hq.push(r.q);
+        hh.push(r.h);
+    }
+    let h_fit = fit::plastic_modulus(&hp, &hq, &hh, P0_MPA).map_err(|e| e.to_string());
+    push_fit(
+        &mut fits,
+        &mut not_fitted,
+        "Eq. (32) h(p, q) [MPa]",
+        h_fit,
+        &[],
+    );
+
+    let isotropy_limit = isotropy_limit(&probes, &seeds);
+    let report_dir = dir.join("report");
+    std::fs::create_dir_all(&report_dir).map_err(|e| super::io(&report_dir, e))?;
+    let mut report = StudyReport {
+        probes,
+        failures,
+        fits,
+        not_fitted,
+        isotropy_limit,
+        pending,
+        figures: Vec::new(),
+    };
+    report.figures =
+        figures(&report, &failed_trials, &report_dir).map_err(|e| super::io(&report_dir, e))?;
+    write_tables(&report, dir)?;
+    Ok(report)
+}
+
+fn push_fit(
+    fits: &mut Vec<FitRow>,
+    not_fitted: &mut Vec<String>,
+    equation: &str,
+    pooled: Result<Fit, String>,
+    per_seed: &[Option<Fit>],
+) {
+    match pooled {
+        Ok(f) => {
+            for (k, name) in f.names.iter().enumerate() {
+                let values: Vec<f64> = per_seed
+                    .iter()
+                    .flatten()
+                    .map(|s| s.params[k])
+                    .filter(|v| v.is_finite())
+                    .collect();
+                let sc = scatter(&values);
+                fits.push(FitRow {
+                    equation: equation.into(),
+                    parameter: (*name).into(),
+                    value: f.params[k],
+                    std_error: f.std_errors[k],
+                    seed_mean: sc.mean,
+                    seed_std: sc.std,
+                    seeds: values.len(),
+                });
+            }
+        }
+        Err(why) => not_fitted.push(format!("{equation}: {why}")),
+    }
+}
+
+fn isotropy_limit(probes: &[ProbeRow], seeds: &[u64]) -> Option<(f64, f64, usize)> {
+    let mut mids = Vec::new();
+    for &seed in seeds {
+        let mut rows: Vec<&ProbeRow> = probes
+            .iter()
+            .filter(|r| r.seed == seed && r.coordination.is_finite())
+            .collect();
+        rows.sort_by(|a, b| a.q_over_p.total_cmp(&b.q_over_p));
+        let Some(first) = rows.first() else { continue };
+        if first.q_over_p > 0.0 {
+            continue;
+        }
+        // One contact fewer changes N by 2/n; anything below N(q = 0) by less is rounding.
+        let n0 = first.coordination;
+        if let Some(k) = rows.iter().position(|r| r.coordination < n0 - 1e-9) {
+            mids.push(0.5 * (rows[k - 1].q_over_p + rows[k].q_over_p));
+        }
+    }
+    if mids.is_empty() {
+        return None;
+    }
+    let s = scatter(&mids);
+    Some((s.mean, s.std, s.n))
+}
+
+fn figures(
+    r: &StudyReport,
+    failed_trials: &[(f64, f64)],
+    dir: &Path,
+) -> Result<Vec<PathBuf>, plot::PlotError> {
+    let mut out = Vec::new();
+    let pts = |f: &dyn Fn(&ProbeRow) -> (f64, f64)| -> Vec<(f64, f64)> {
+        r.probes.iter().map(f).collect()
+    };
+    let fit_line = |equation: &str, x: &[f64]| -> Option<Vec<(f64, f64)>> {
+        let params: Vec<f64> = r
+            .fits
+            .iter()
+            .filter(|f| f.equation == equation)
+            .map(|f| f.value)
+            .collect();
+        if params.is_empty() {
+            return None;
+        }
+        let (lo, hi) = x
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        if !lo.is_finite() {
+            return None;
+        }
+        Some(
+            (0..=50)
+                .map(|k| {
+                    let x = lo + (hi - lo) * k as f64 / 50.0;
+                    (x, params.iter().rev().fold(0.0, |acc, c| acc * x + c))
+                })
+                .collect(),
+        )
+    };
+    let with_fit = |chart: Chart, equation: &str, x: Vec<f64>| -> Chart {
+        match fit_line(equation, &x) {
+            Some(line) => {
+                chart.with_series(Series::new(format!("fit {equation}"), line, Style::Line))
+            }
+            None => chart,
+        }
+    };
+    // Fig. 9.
+    let n = Chart::new("coordination number", "q/p", "N").with_series(Series::new(
+        "N",
+        pts(&|p| (p.q_over_p, p.coordination)),
+        Style::Points,
+    ));
+    let d = Chart::new("damage (Eq. (16))", "q/p", "d").with_series(Series::new(
+        "d",
+        pts(&|p| (p.q_over_p, p.damage)),
+        Style::Points,
+    ));
+    out.extend(plot::write_grid(
+        &[n, d],
+        2,
+        &dir.join("fig9_coordination"),
+    )?);
+    // Figs. 10–12.
+    let dmg: Vec<f64> = r.probes.iter().map(|p| p.damage).collect();
+    for (stem, title, y, equation, pick) in [
+        (
+            "fig10_young_modulus",
+            "Young's modulus",
+            "E [MPa]",
+            "Eq. (23) E(d) [MPa]",
+            (|p: &ProbeRow| (p.damage, p.e)) as fn(&ProbeRow) -> (f64, f64),
+        ),
+        (
+            "fig11_poisson_ratio",
+            "Poisson's ratio",
+            "ν",
+            "Eq. (23) ν(d)",
+            |p: &ProbeRow| (p.damage, p.nu),
+        ),
+        (
+            "fig12_anisotropy",
+            "anisotropy parameter",
+            "α",
+            "Eq. (23) α(d)",
+            |p: &ProbeRow| (p.damage, p.alpha),
+        ),
+    ] {
+        let chart =
+            Chart::new(title, "d", y).with_series(Series::new(y, pts(&pick), Style::Points));
+        out.extend(plot::write(
+            &with_fit(chart, equation, dmg.clone()),
+            &dir.join(stem),
+        )?);
+    }
+    // Fig. 14.
+    let qp: Vec<f64> = r.probes.iter().map(|p| p.q_over_p).collect();
+    let phi = Chart::new("yield and flow directions", "q/p", "angle [°]")
+        .with_series(Series::new(
+            "φ",
+            pts(&|p| (p.q_over_p, p.phi)),
+            Style::Points,
+        ))
+        .with_series(Series::new(
+            "ψ",
+            pts(&|p| (p.q_over_p, p.psi)),
+            Style::Points,
+        ));
+    let phi = with_fit(
+        with_fit(phi, "Eq. (31) φ(q/p) [°]", qp.clone()),
+        "Eq. (31) ψ(q/p) [°]",
+        qp,
+    );
+    out.extend(plot::write(&phi, &dir.join("fig14_yield_flow"))?);
+    // Fig. 15: h against χ with the Eq. (32) fit.
+    let h_params: Vec<f64> = r
+        .fits
+        .iter()
+        .filter(|f| f.equation.starts_with("Eq. (32)"))
+        .map(|f| f.value)
+        .collect();
+    let mut h_chart = Chart::new("plastic modulus", "χ = 1 − (q/q0)(p0/p)^ϑ", "h [MPa]");
+    if let [h0, q0, eta, vartheta] = h_params[..] {
+        let chi = |p: &ProbeRow| fit::plastic_chi(p.q, p.p, q0, vartheta, P0_MPA);
+        h_chart = h_chart
+            .with_series(Series::new("h", pts(&|p| (chi(p), p.h)), Style::Points))
+            .with_series(Series::new(
+                "h0 χ^η",
+                (1..=50)
+                    .map(|k| {
+                        let c = k as f64 / 50.0;
+                        (c, h0 * c.powf(eta))
+                    })
+                    .collect(),
+                Style::Line,
+            ));
+    } else {
+        h_chart = h_chart.with_series(Series::new(
+            "h against q/p",
+            pts(&|p| (p.q_over_p, p.h)),
+            Style::Points,
+        ));
+    }
+    out.extend(plot::write(&h_chart, &dir.join("fig15_plastic_modulus"))?);
+    // Figs. 8 and 16.
+    let qc: Vec<(f64, f64)> = r
+        .failures
+        .iter()
+        .filter_map(|f| Some((f.p, f.q_c?)))
+        .collect();
+    let mut f8 = Chart::new("failure surface", "p [MPa]", "q_c [MPa]").with_series(Series::new(
+        "q_c (each sample)",
+        qc.clone(),
+        Style::Points,
+    ));
+    let mu = r
+        .fits
+        .iter()
+        .find(|f| f.equation.starts_with("Eq. (13)") && f.parameter == "mu_star")
+        .map(|f| f.value);
+    let beta = r
+        .fits
+        .iter()
+        .find(|f| f.equation.starts_with("Eq. (13)") && f.parameter == "beta")
+        .map(|f| f.value);
+    let p_hi = r
+        .probes
+        .iter()
+        .map(|p| p.p)
+        .chain(qc.iter().map(|c| c.0))
+        .fold(0.0, f64::max)
+        * 1.1;
+    let surface_line = |mu: f64, beta: f64| -> Vec<(f64, f64)> {
+        (1..=50)
+            .map(|k| {
+                let p = p_hi * k as f64 / 50.0;
+                (p, P0_MPA * mu * (p / P0_MPA).powf(beta))
+            })
+            .collect()
+    };
+    if let (Some(mu), Some(beta)) = (mu, beta) {
+        f8 = f8.with_series(Series::new("Eq. (13)", surface_line(mu, beta), Style::Line));
+    }
+    out.extend(plot::write(&f8, &dir.join("fig8_failure_surface"))?);
+    let threshold = 1e-9;
+    let zone1 = r
+        .probes
+        .iter()
+        .filter(|p| {
+            p.damage
+                <= r.probes
+                    .iter()
+                    .filter(|x| x.seed == p.seed && x.q_over_p == 0.0)
+                    .map(|x| x.damage)
+                    .next()
+                    .unwrap_or(0.0)
+                    + threshold
+        })
+        .map(|p| (p.p, p.q))
+        .collect();
+    let zone2 = r
+        .probes
+        .iter()
+        .filter(|p| {
+            p.damage
+                > r.probes
+                    .iter()
+                    .filter(|x| x.seed == p.seed && x.q_over_p == 0.0)
+                    .map(|x| x.damage)
+                    .next()
+                    .unwrap_or(0.0)
+                    + threshold
+        })
+        .map(|p| (p.p, p.q))
+        .collect();
+    let mut f16 = Chart::new("elastoplastic regimes", "p [MPa]", "q [MPa]")
+        .with_series(Series::new(
+            "I isotropic (N unchanged)",
+            zone1,
+            Style::Points,
+        ))
+        .with_series(Series::new(
+            "II anisotropic (contacts opened)",
+            zone2,
+            Style::Points,
+        ))
+        .with_series(Series::new(
+            "III unstable (failed trials)",
+            failed_trials.to_vec(),
+            Style::Points,
+        ));
+    if let (Some(mu), Some(beta)) = (mu, beta) {
+        f16 = f16.with_series(Series::new(
+            "failure surface, Eq. (13)",
+            surface_line(mu, beta),
+            Style::Line,
+        ));
+    }
+    if let [_, q0, _, vartheta] = h_params[..] {
+        let line = (1..=50)
+            .map(|k| {
+                let p = p_hi * k as f64 / 50.0;
+                (p, fit::plastic_limit(q0, vartheta, p, P0_MPA))
+            })
+            .collect();
+        f16 = f16.with_series(Series::new("plastic limit, Eq. (33)", line, Style::Dashed));
+    }
+    out.extend(plot::write(&f16, &dir.join("fig16_regimes"))?);
+    Ok(out)
+}
+
+fn write_tables(r: &StudyReport, dir: &Path) -> Result<(), StudyError> {
+    let rd = dir.join("report");
+    let put = |name: &str, text: String| -> Result<(), StudyError> {
+        let path = rd.join(name);
+        std::fs::write(&path, text).map_err(|e| super::io(&path, e))
+    };
+    let mut probes = String::from(
+        "seed,p_mpa,q_mpa,q_over_p,coordination,damage,E_mpa,nu,alpha,E_fourier_mpa,nu_fourier,alpha_fourier,ellipse_residual,phi_deg,psi_deg,h_mpa,noise_ratio,incomplete\n",
+    );
+    for p in &r.probes {
+        let _ = writeln!(
+            probes,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            p.seed,
+            p.p,
+            p.q,
+            p.q_over_p,
+            p.coordination,
+            p.damage,
+            p.e,
+            p.nu,
+            p.alpha,
+            p.e_fourier,
+            p.nu_fourier,
+            p.alpha_fourier,
+            p.ellipse_residual,
+            p.phi,
+            p.psi,
+            p.h,
+            p.noise_ratio,
+            p.incomplete
+        );
+    }
+    put("probes.csv", probes)?;
+    let show = |x: Option<f64>| x.map_or(String::new(), |v| v.to_string());
+    let mut failures = String::from("seed,p_mpa,q_stable_mpa,q_failed_mpa,q_c_mpa\n");
+    for f in &r.failures {
+        let _ = writeln!(
+            failures,
+            "{},{},{},{},{}",
+            f.seed,
+            f.p,
+            show(f.q_stable),
+            show(f.q_failed),
+            show(f.q_c)
+        );
+    }
+    put("failures.csv", failures)?;
+    let mut fits = String::from("equation,parameter,value,std_error,seed_mean,seed_std,seeds\n");
+    for f in &r.fits {
+        let _ = writeln!(
+            fits,
+            "\"{}\",\"{}\",{},{},{},{},{}",
+            f.equation, f.parameter, f.value, f.std_error, f.seed_mean, f.seed_std, f.seeds
+        );
+    }
+    put("fits.csv", fits)?;
+    put(
+        "study.json",
+        serde_json::to_string_pretty(r).map_err(|e| super::io(&rd, e))?,
+    )?;
+    let path = dir.join("report.md");
+    std::fs::write(&path, markdown(r)).map_err(|e| super::io(&path, e))
+}
+
+/// The report as Markdown: the tables, then the figures (PNG, relative links).
+pub fn markdown(r: &StudyReport) -> String {
+    let mut t = String::from("# polypack study report\n\n");
+    let seeds: std::collections::BTreeSet<u64> = r
+        .probes
+        .iter()
+        .map(|p| p.seed)
+        .chain(r.failures.iter().map(|f| f.seed))
+        .collect();
+    let _ = writeln!(
+        t,
+        "{} samples (seeds {:?}), {} probes, {} failure searches. Stresses and moduli in MPa, angles in degrees; every value recomputed from the task recordings under `tasks/`.\n",
+        seeds.len(),
+        seeds,
+        r.probes.len(),
+        r.failures.len()
+    );
+    if !r.pending.is_empty() {
+        let _ = writeln!(
+            t,
+            "**{} tasks not done yet** (run the study again to finish them): {}\n",
+            r.pending.len(),
+            r.pending.join(", ")
+        );
+    }
+    t.push_str("## Fitted material parameters\n\nPooled over all samples with the fit's standard error; the scatter is the standard deviation of the same fit made sample by sample.\n\n| equation | parameter | value | std. error | per-sample mean | per-sample std | samples |\n|---|---|---|---|---|---|---|\n");
+    for f in &r.fits {
+        let _ = writeln!(
+            t,
+            "| {} | {} | {:.5} | {:.5} | {:.5} | {:.5} | {} |",
+            f.equation, f.parameter, f.value, f.std_error, f.seed_mean, f.seed_std, f.seeds
+        );
+    }
+    if let Some((m, s, n)) = r.isotropy_limit {
+        let _ = writeln!(
+            t,
+            "| Sec. IV B | isotropy limit q/p | {m:.4} | | {m:.4} | {s:.4} | {n} |"
+        );
+    }
+    for why in &r.not_fitted {
+        let _ = writeln!(t, "\nnot fitted: {why}");
+    }
+    t.push_str("\n## Probes\n\n| seed | p | q | q/p | N | d | E | ν | α | E (Fourier) | ellipse residual | φ | ψ | h | noise / response |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for p in &r.probes {
+        let _ = writeln!(
+            t,
+            "| {} | {:.4} | {:.4} | {:.3} | {:.3} | {:.4} | {:.2} | {:.4} | {:.4} | {:.2} | {:.2e} | {:.1} | {:.1} | {:.4e} | {:.2e} |",
+            p.seed,
+            p.p,
+            p.q,
+            p.q_over_p,
+            p.coordination,
+            p.damage,
+            p.e,
+            p.nu,
+            p.alpha,
+            p.e_fourier,
+            p.ellipse_residual,
+            p.phi,
+            p.psi,
+            p.h,
+            p.noise_ratio
+        );
+    }
+    t.push_str(
+        "\n## Failure surface\n\n| seed | p | q stable | q failed | q_c |\n|---|---|---|---|---|\n",
+    );
+    let show = |x: Option<f64>| x.map_or("—".to_string(), |v| format!("{v:.4}"));
+    for f in &r.failures {
+        let _ = writeln!(
+            t,
+            "| {} | {:.4} | {} | {} | {} |",
+            f.seed,
+            f.p,
+            show(f.q_stable),
+            show(f.q_failed),
+            show(f.q_c)
+        );
+    }
+    t.push_str("\n## Figures\n\n");
+    for f in r
+        .figures
+        .iter()
+        .filter(|f| f.extension().is_some_and(|e| e == "png"))
+    {
+        let name = f
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let _ = writeln!(t, "![{name}](report/{name})\n");
+    }
+    t
+}
