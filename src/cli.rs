@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 
 /// Stress-controlled simulations of random convex polygon packings
 /// (Alonso-Marroquin & Herrmann, PRE 66, 021301, 2002).
@@ -33,6 +33,44 @@ pub enum Command {
     /// plan its tasks, run them (resuming where a previous run stopped), merge the report.
     #[command(subcommand)]
     Study(StudyCommand),
+    /// Show a recording in the Rerun viewer: polygons, force chains, membrane and loads, plots
+    /// of stress, strain, energies, coordination and damage. Needs the `viewer` build feature.
+    View(ViewArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    /// The recording (.mcap) written by `polypack run`.
+    pub path: PathBuf,
+    /// Write the converted recording to this .rrd file instead of opening a viewer.
+    #[arg(long, value_name = "OUT.rrd")]
+    pub save: Option<PathBuf>,
+    /// What the colour of the particle outlines shows.
+    #[arg(long, value_enum, default_value_t = ViewColor::Id)]
+    pub color: ViewColor,
+    /// Keep only every N-th recorded /particles, /contacts and /membrane message (the plots and
+    /// events stay whole).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub every: u64,
+    /// Start at this simulated time (t0).
+    #[arg(long, value_name = "T")]
+    pub from: Option<f64>,
+    /// End at this simulated time (t0), included.
+    #[arg(long, value_name = "T")]
+    pub to: Option<f64>,
+}
+
+/// `polypack view --color`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ViewColor {
+    /// A hue of its own per particle.
+    Id,
+    /// Translational speed, log scale over three decades below the frame's fastest.
+    Speed,
+    /// Particle pressure from its contacts, relative to the applied mean stress.
+    Pressure,
+    /// Number of contacts (grey: none).
+    Coordination,
 }
 
 #[derive(Debug, Subcommand)]
@@ -73,7 +111,8 @@ pub struct StudyDirArgs {
 
 #[derive(Debug, Args)]
 pub struct AnalyzeArgs {
-    /// Recordings (.mcap) written by `polypack run`.
+    /// Recordings (.mcap) written by `polypack run`, or one study directory (with
+    /// manifest.json), whose report it writes.
     #[arg(required = true)]
     pub recordings: Vec<PathBuf>,
     /// Directory for the tables and figures (default: `analysis/` beside the first recording).

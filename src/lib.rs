@@ -16,6 +16,7 @@ pub mod record;
 pub mod sample;
 pub mod scene;
 pub mod study;
+pub mod viz;
 
 /// The types most users of the library need.
 pub mod prelude {

@@ -32,3 +32,22 @@ pub fn rot_ccw(v: &Vector) -> Vector {
 pub fn spin_cross(omega: Real, l: &Vector) -> Vector {
     Vector::new(-omega * l.y, omega * l.x)
 }
+
+// The stress plane of Secs. III A and B.
+
+/// (p, q) of (σ1, σ3), Eq. (5).
+pub fn pq(sigma1: Real, sigma3: Real) -> (Real, Real) {
+    (0.5 * (sigma1 + sigma3), 0.5 * (sigma1 - sigma3))
+}
+
+/// (dσ1, dσ3) of the increment |dσ̃| θ̂ with θ̂ = (cos θ, sin θ) in the (p, q) plane (Eq. (9)):
+/// dσ1 = dp + dq, dσ3 = dp − dq.
+pub fn stress_increment(theta: Real, magnitude: Real) -> (Real, Real) {
+    let (dp, dq) = (magnitude * theta.cos(), magnitude * theta.sin());
+    (dp + dq, dp - dq)
+}
+
+/// θ̂ of Eq. (9).
+pub fn theta_hat(theta: Real) -> Vector {
+    Vector::new(theta.cos(), theta.sin())
+}

@@ -2,8 +2,7 @@
 //! from the recorded particle poses on the base state's membrane, and compared with the value
 //! the engine measured live.
 
-use crate::math::{Real, Vector};
-use crate::protocol::probe::{pq, theta_hat};
+use crate::math::{Real, Vector, pq, theta_hat};
 use crate::record::proto::{self, ProbePhase};
 
 use super::envelope::{Envelope, Response};

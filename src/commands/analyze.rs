@@ -62,6 +62,12 @@ pub fn summary(a: &RecordingAnalysis) -> String {
 }
 
 pub fn run(args: &AnalyzeArgs, quiet: bool) -> anyhow::Result<ExitCode> {
+    // A study directory: its merge (Figs. 8–16 need many stress states and samples).
+    if let [dir] = &args.recordings[..]
+        && dir.join("manifest.json").is_file()
+    {
+        return super::study::merge_dir(dir, quiet);
+    }
     let out: PathBuf = args.out.clone().unwrap_or_else(|| {
         args.recordings[0]
             .parent()

@@ -11,6 +11,7 @@ mod probe;
 mod run;
 mod sample;
 mod study;
+mod view;
 
 pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
@@ -19,5 +20,6 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Info(args) => info::run(&args, cli.quiet),
         Command::Analyze(args) => analyze::run(&args, cli.quiet),
         Command::Study(cmd) => study::run(cmd, cli.quiet),
+        Command::View(args) => view::run(&args, cli.quiet),
     }
 }

@@ -16,7 +16,7 @@ pub fn summary(
     let analysis = env.analyse();
     let probe = scene.probe.unwrap_or_default();
     Ok(format!(
-        "probe: {} directions{}, |dσ| = {:e} p, ramp {} t0 (run in {:.1} s on {} threads)\n{}",
+        "probe: {} directions{}, |dσ| = {:e} p, ramp {} t0 (whole run {:.1} s, probes on {} threads)\n{}",
         probe.directions,
         if probe.noise { " + noise probe" } else { "" },
         probe.magnitude,

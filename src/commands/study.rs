@@ -68,6 +68,13 @@ fn merge(dir: &Path, plan: &Plan, quiet: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `polypack analyze STUDY_DIR`: the merge of a study directory.
+pub fn merge_dir(dir: &Path, quiet: bool) -> anyhow::Result<ExitCode> {
+    let plan = Plan::read(dir)?;
+    merge(dir, &plan, quiet)?;
+    Ok(ExitCode::SUCCESS)
+}
+
 pub fn run(cmd: StudyCommand, quiet: bool) -> anyhow::Result<ExitCode> {
     match cmd {
         StudyCommand::Plan(args) => {

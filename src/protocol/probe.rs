@@ -13,7 +13,8 @@ use std::f64::consts::PI;
 
 use rayon::prelude::*;
 
-use crate::math::{Isometry, Real, Vector};
+use crate::math::{Isometry, Real};
+pub use crate::math::{pq, stress_increment, theta_hat};
 use crate::membrane::{MaterialPoint, material_displacement_gradient};
 use crate::record::proto;
 use crate::scene::{Probe, Scene, Stage, StageKind};
@@ -23,18 +24,6 @@ use super::capture::{
     state_frame_at_end,
 };
 use super::runner::{Observer, Run, RunError, StageOutcome, StageReport};
-
-/// (p, q) of (σ1, σ3), Eq. (5).
-pub fn pq(sigma1: Real, sigma3: Real) -> (Real, Real) {
-    (0.5 * (sigma1 + sigma3), 0.5 * (sigma1 - sigma3))
-}
-
-/// (dσ1, dσ3) of the increment |dσ̃| θ̂ with θ̂ = (cos θ, sin θ) in the (p, q) plane (Eq. (9)):
-/// dσ1 = dp + dq, dσ3 = dp − dq.
-pub fn stress_increment(theta: Real, magnitude: Real) -> (Real, Real) {
-    let (dp, dq) = (magnitude * theta.cos(), magnitude * theta.sin());
-    (dp + dq, dp - dq)
-}
 
 /// One probe direction.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -283,11 +272,6 @@ pub fn run_probe(
     let dirs = directions(probe, p);
     let states = run_directions(run.scene, &base, &dirs, probe.ramp_time, done)?;
     Ok((base, states))
-}
-
-/// θ̂ of Eq. (9).
-pub fn theta_hat(theta: Real) -> Vector {
-    Vector::new(theta.cos(), theta.sin())
 }
 
 #[cfg(test)]

@@ -281,13 +281,49 @@ pub fn merge(dir: &Path, plan: &Plan) -> Result<StudyReport, StudyError> {
         hh.push(r.h);
     }
     let h_fit = fit::plastic_modulus(&hp, &hq, &hh, P0_MPA).map_err(|e| e.to_string());
+    let h_per_seed: Vec<Option<Fit>> = seeds
+        .iter()
+        .map(|&seed| {
+            let rows: Vec<&ProbeRow> = probes
+                .iter()
+                .filter(|r| r.seed == seed && r.h.is_finite() && r.h > 0.0)
+                .collect();
+            let p: Vec<f64> = rows.iter().map(|r| r.p).collect();
+            let q: Vec<f64> = rows.iter().map(|r| r.q).collect();
+            let h: Vec<f64> = rows.iter().map(|r| r.h).collect();
+            fit::plastic_modulus(&p, &q, &h, P0_MPA).ok()
+        })
+        .collect();
+    // Eq. (33), the plastic limit q_p = q0 (p/p0)^ϑ, is Eq. (32)'s q0 and ϑ.
+    let limit = h_fit.as_ref().ok().map(|f| {
+        (
+            (f.params[1], f.std_errors[1]),
+            (f.params[3], f.std_errors[3]),
+        )
+    });
     push_fit(
         &mut fits,
         &mut not_fitted,
         "Eq. (32) h(p, q) [MPa]",
         h_fit,
-        &[],
+        &h_per_seed,
     );
+    if let Some(((q0, dq0), (th, dth))) = limit {
+        let per =
+            |k: usize| -> Vec<f64> { h_per_seed.iter().flatten().map(|f| f.params[k]).collect() };
+        for (name, value, err, values) in [("q0 [MPa]", q0, dq0, per(1)), ("ϑ", th, dth, per(3))] {
+            let sc = scatter(&values);
+            fits.push(FitRow {
+                equation: "Eq. (33) plastic limit q_p = q0 (p/p0)^ϑ".into(),
+                parameter: name.into(),
+                value,
+                std_error: err,
+                seed_mean: sc.mean,
+                seed_std: sc.std,
+                seeds: values.len(),
+            });
+        }
+    }
 
     let isotropy_limit = isotropy_limit(&probes, &seeds);
     let report_dir = dir.join("report");
