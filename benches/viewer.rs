@@ -33,7 +33,13 @@ fn record(path: &Path, side: u32, stages: u32, frames: u32) -> u64 {
         ..RecordingInfo::default()
     };
     let mut recorder = Recorder::create(path, &info, WriterOptions::default()).expect("create");
-    write_run(&mut recorder, &mut Synthetic::new(side, side, 1), stages, frames).expect("log");
+    write_run(
+        &mut recorder,
+        &mut Synthetic::new(side, side, 1),
+        stages,
+        frames,
+    )
+    .expect("log");
     recorder.finish().expect("finish");
     u64::from(stages * frames)
 }

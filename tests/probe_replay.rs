@@ -66,6 +66,10 @@ fn probe_replays_bitwise_and_meets_the_noise_and_ellipse_checks() {
     assert_eq!(c.love, 0.0, "Love stress replayed ≠ live: {c:?}");
     assert_eq!(c.coordination, 0.0, "{c:?}");
     assert_eq!(c.void_ratio, 0.0, "{c:?}");
+    assert!(c.gradient_states >= 3 && c.kinetic_states >= 3, "{c:?}");
+    assert_eq!(c.gradient, 0.0, "strain since t = 0 replayed ≠ live: {c:?}");
+    assert_eq!(c.extents, 0.0, "{c:?}");
+    assert_eq!(c.kinetic, 0.0, "{c:?}");
     assert_eq!(
         c.increments,
         2 * 7,

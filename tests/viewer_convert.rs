@@ -17,7 +17,11 @@ fn golden() -> Vec<PathBuf> {
         .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
         .collect();
     paths.sort();
-    assert!(!paths.is_empty(), "no golden recording in {}", dir.display());
+    assert!(
+        !paths.is_empty(),
+        "no golden recording in {}",
+        dir.display()
+    );
     paths
 }
 
@@ -53,10 +57,18 @@ fn every_recorded_message_becomes_one_row() {
         let events = count(&rec, topic::EVENTS);
         assert!(particles > 1 && contacts > 0 && membrane > 0 && states > 0 && events > 0);
         assert_eq!(rows[entity::POLYGONS], particles, "{}", path.display());
-        for e in [entity::FORCE_CHAINS, entity::CONTACT_POINTS, entity::SLIDING] {
+        for e in [
+            entity::FORCE_CHAINS,
+            entity::CONTACT_POINTS,
+            entity::SLIDING,
+        ] {
             assert_eq!(rows[e], contacts, "{e}");
         }
-        for e in [entity::MEMBRANE_A, entity::MEMBRANE_B, entity::MEMBRANE_LOADS] {
+        for e in [
+            entity::MEMBRANE_A,
+            entity::MEMBRANE_B,
+            entity::MEMBRANE_LOADS,
+        ] {
             assert_eq!(rows[e], membrane, "{e}");
         }
         for plot in Plot::ALL {
@@ -173,7 +185,11 @@ fn decimation_and_time_range_pick_messages() {
     );
     let rows = per_entity(&items);
     assert_eq!(rows[entity::POLYGONS], particles.div_ceil(4));
-    assert_eq!(rows[Plot::Stress.entity()], states, "plots are never decimated");
+    assert_eq!(
+        rows[Plot::Stress.entity()],
+        states,
+        "plots are never decimated"
+    );
     assert_eq!(
         summary.decimated[0] as usize,
         particles - particles.div_ceil(4)
@@ -238,7 +254,10 @@ fn a_truncated_recording_converts_up_to_its_last_complete_chunk() {
     let full = Recording::open(path).expect("opens");
     let all = count(&full, topic::PARTICLES);
     let chunks = chunks(&bytes);
-    assert!(chunks.len() >= 2, "the golden recording should have several chunks");
+    assert!(
+        chunks.len() >= 2,
+        "the golden recording should have several chunks"
+    );
 
     // Cut in the middle of every chunk after the first, and just before the footer.
     let mut cuts: Vec<usize> = chunks[1..].iter().map(|c| (c.start + c.end) / 2).collect();
@@ -253,13 +272,20 @@ fn a_truncated_recording_converts_up_to_its_last_complete_chunk() {
         let (summary, items) = convert(&rec, &Options::default());
         assert_eq!(summary.truncation, Some(truncation));
         let rows = per_entity(&items);
-        assert_eq!(rows.get(entity::POLYGONS).copied().unwrap_or(0), readable, "cut at {cut}");
+        assert_eq!(
+            rows.get(entity::POLYGONS).copied().unwrap_or(0),
+            readable,
+            "cut at {cut}"
+        );
         assert_eq!(
             rows.get(Plot::Stress.entity()).copied().unwrap_or(0),
             count(&rec, topic::STATE),
             "cut at {cut}"
         );
-        assert!(readable >= previous && readable <= all, "cut at {cut}: {readable} of {all}");
+        assert!(
+            readable >= previous && readable <= all,
+            "cut at {cut}: {readable} of {all}"
+        );
         previous = readable;
     }
     assert_eq!(previous, all, "a cut in the footer loses no message");
@@ -269,13 +295,21 @@ fn a_truncated_recording_converts_up_to_its_last_complete_chunk() {
     )))
     .expect("opens");
     let kept = count(&first_cut, topic::PARTICLES);
-    assert!(kept > 0 && kept < all, "a cut in the second chunk keeps {kept} of {all}");
+    assert!(
+        kept > 0 && kept < all,
+        "a cut in the second chunk keeps {kept} of {all}"
+    );
 
     // Cut inside the first chunk: nothing to draw, and the error says why.
     let cut_path = dir.path().join("cut_early.mcap");
     std::fs::write(&cut_path, &bytes[..(chunks[0].start + chunks[0].end) / 2]).expect("writes");
     let rec = Recording::open(&cut_path).expect("opens");
-    let err = viz::convert(&rec, &Options::default(), &mut |_: Stamp, _: Item| {}, &mut |_| {})
-        .expect_err("nothing to draw");
+    let err = viz::convert(
+        &rec,
+        &Options::default(),
+        &mut |_: Stamp, _: Item| {},
+        &mut |_| {},
+    )
+    .expect_err("nothing to draw");
     assert!(err.to_string().contains("first complete chunk"), "{err}");
 }

@@ -88,7 +88,11 @@ fn golden() -> Vec<PathBuf> {
         .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
         .collect();
     paths.sort();
-    assert!(!paths.is_empty(), "no golden recording in {}", dir.display());
+    assert!(
+        !paths.is_empty(),
+        "no golden recording in {}",
+        dir.display()
+    );
     paths
 }
 
@@ -168,7 +172,11 @@ fn expected_rows(rec: &Recording) -> BTreeMap<String, u64> {
         contacts,
     );
     put(
-        &["world/membrane/a", "world/membrane/b", "world/membrane/loads"],
+        &[
+            "world/membrane/a",
+            "world/membrane/b",
+            "world/membrane/loads",
+        ],
         membrane,
     );
     put(
@@ -187,7 +195,11 @@ fn expected_rows(rec: &Recording) -> BTreeMap<String, u64> {
 
 fn check_rows(got: &BTreeMap<String, u64>, want: &BTreeMap<String, u64>, what: &str) {
     for (entity, n) in want {
-        assert_eq!(got.get(entity), Some(n), "{what}: rows of {entity} in {got:?}");
+        assert_eq!(
+            got.get(entity),
+            Some(n),
+            "{what}: rows of {entity} in {got:?}"
+        );
     }
     for entity in got.keys() {
         assert!(
@@ -306,7 +318,11 @@ fn decimation_and_time_range_thin_the_file() {
     let states = count(&rec, topic::STATE);
 
     let rrd = dir.path().join("every.rrd");
-    convert(mcap, &rrd, &["--quiet", "--every", "5", "--color", "pressure"]);
+    convert(
+        mcap,
+        &rrd,
+        &["--quiet", "--every", "5", "--color", "pressure"],
+    );
     run_rerun(&rerun, &["rrd", "verify"], &rrd);
     let got = rows_per_entity(&rerun, &rrd);
     assert_eq!(got["/world/polygons"], particles.div_ceil(5));
@@ -316,7 +332,9 @@ fn decimation_and_time_range_thin_the_file() {
     convert(
         mcap,
         &rrd,
-        &["--quiet", "--from", "0.1", "--to", "0.2", "--color", "speed"],
+        &[
+            "--quiet", "--from", "0.1", "--to", "0.2", "--color", "speed",
+        ],
     );
     run_rerun(&rerun, &["rrd", "verify"], &rrd);
     let got = rows_per_entity(&rerun, &rrd);
@@ -355,8 +373,14 @@ fn bad_arguments_are_refused_with_their_reason() {
     for (args, says) in [
         (vec![g, "--save", r, "--every", "0"], "--every"),
         (vec![g, "--save", r, "--color", "velocity"], "--color"),
-        (vec![g, "--save", r, "--from", "0.2", "--to", "0.1"], "empty"),
-        (vec!["/nonexistent/run.mcap", "--save", r], "/nonexistent/run.mcap"),
+        (
+            vec![g, "--save", r, "--from", "0.2", "--to", "0.1"],
+            "empty",
+        ),
+        (
+            vec!["/nonexistent/run.mcap", "--save", r],
+            "/nonexistent/run.mcap",
+        ),
     ] {
         let out = view(&args);
         let stderr = String::from_utf8_lossy(&out.stderr);
@@ -447,7 +471,11 @@ fn without_save_the_recording_streams_to_the_viewer() {
 
     let rec = Recording::open(mcap).expect("opens");
     // A stream saved by a stopped server has no footer.
-    run_rerun(&rerun, &["rrd", "verify", "--check-footers=false"], &captured);
+    run_rerun(
+        &rerun,
+        &["rrd", "verify", "--check-footers=false"],
+        &captured,
+    );
     let got = rows_per_entity(&rerun, &captured);
     check_rows(&got, &expected_rows(&rec), "streamed");
 }

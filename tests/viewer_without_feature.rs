@@ -13,7 +13,10 @@ fn view_says_how_to_build_the_viewer() {
         .expect("the polypack binary runs");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{stderr}");
-    assert!(stderr.contains("built without the Rerun viewer"), "{stderr}");
+    assert!(
+        stderr.contains("built without the Rerun viewer"),
+        "{stderr}"
+    );
     assert!(stderr.contains("--features viewer"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(!std::path::Path::new("never-written.rrd").exists());

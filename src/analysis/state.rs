@@ -9,8 +9,8 @@
 use nalgebra::Matrix2;
 use serde::Serialize;
 
-use crate::math::{Point, Real, Vector, rot_ccw};
-use crate::membrane::enclosed_area;
+use crate::math::{Isometry, Point, Real, Vector, rot_ccw};
+use crate::membrane::{average_displacement_gradient, enclosed_area, extents};
 use crate::record::proto;
 
 use super::fabric::{Fabric, damage, fabric};
@@ -74,6 +74,40 @@ pub fn void_ratio(sample: &proto::Sample, contacts: &proto::Contacts, area: Real
     (area - solid) / solid
 }
 
+/// The average displacement gradient since t = 0 of a recorded membrane, as the engine measures
+/// it: the membrane's material points placed in the initial poses of `/sample` against the
+/// membrane's recorded points. Row-major [G_xx, G_xy, G_yx, G_yy], extension positive.
+pub fn gradient_since_start(sample: &proto::Sample, membrane: &proto::Membrane) -> [Real; 4] {
+    let reference: Vec<Point> = membrane
+        .particle
+        .iter()
+        .zip(membrane.body_x.iter().zip(&membrane.body_y))
+        .map(|(&k, (x, y))| {
+            let k = k as usize;
+            Isometry::new(Vector::new(sample.x[k], sample.y[k]), sample.angle[k])
+                * Point::new(*x, *y)
+        })
+        .collect();
+    let g = average_displacement_gradient(&reference, &membrane_points(membrane));
+    [g[(0, 0)], g[(0, 1)], g[(1, 0)], g[(1, 1)]]
+}
+
+/// Kinetic energy (translation, rotation) of a recorded particle state, in the engine's units:
+/// Σ ½ λ² m |v|², Σ ½ λ² I ω² over the free particles.
+pub fn kinetic_energy(sample: &proto::Sample, particles: &proto::Particles) -> (Real, Real) {
+    let lambda2 = sample.lambda * sample.lambda;
+    let (mut et, mut er) = (0.0, 0.0);
+    for k in 0..particles.vx.len() {
+        if sample.fixed.contains(&(k as u32)) {
+            continue;
+        }
+        let v = Vector::new(particles.vx[k], particles.vy[k]);
+        et += 0.5 * lambda2 * sample.mass[k] * v.norm_squared();
+        er += 0.5 * lambda2 * sample.inertia[k] * particles.omega[k] * particles.omega[k];
+    }
+    (et, er)
+}
+
 /// One recorded state, replayed.
 #[derive(Clone, Debug, Serialize)]
 pub struct StateAnalysis {
@@ -103,6 +137,15 @@ pub struct StateAnalysis {
     pub void_ratio_live: Real,
     pub void_ratio_replayed: Option<Real>,
     pub coordination_replayed: Option<Real>,
+    /// The displacement gradient since t = 0 [G_xx, G_xy, G_yx, G_yy], the membrane's extents
+    /// (W, H) and area, live and replayed (when the membrane was recorded at this step).
+    pub gradient_live: [Real; 4],
+    pub gradient_replayed: Option<[Real; 4]>,
+    pub extents_live: (Real, Real, Real),
+    pub extents_replayed: Option<(Real, Real, Real)>,
+    /// Kinetic energy (translation, rotation), live and replayed from the particle velocities.
+    pub kinetic_live: (Real, Real),
+    pub kinetic_replayed: Option<(Real, Real)>,
 }
 
 /// Analyses one `/state` message with whatever raw frames of the same step there are.
@@ -148,5 +191,16 @@ pub fn analyse_state(
         love_replayed,
         void_ratio_live: state.void_ratio,
         void_ratio_replayed,
+        gradient_live: [state.gxx, state.gxy, state.gyx, state.gyy],
+        gradient_replayed: membrane
+            .filter(|m| !m.x.is_empty())
+            .map(|m| gradient_since_start(sample, m)),
+        extents_live: (state.width, state.height, state.area),
+        extents_replayed: membrane.filter(|m| !m.x.is_empty()).map(|m| {
+            let (w, h) = extents(&membrane_points(m));
+            (w, h, membrane_area(m))
+        }),
+        kinetic_live: (state.kinetic_translation, state.kinetic_rotation),
+        kinetic_replayed: particles.map(|p| kinetic_energy(sample, p)),
     }
 }

@@ -118,6 +118,12 @@ pub struct ReplayCheck {
     pub void_ratio: f64,
     pub coordination: f64,
     pub increment: f64,
+    /// Strain since t = 0 (the displacement gradient), membrane extents and area, kinetic energy.
+    pub gradient_states: usize,
+    pub gradient: f64,
+    pub extents: f64,
+    pub kinetic_states: usize,
+    pub kinetic: f64,
 }
 
 /// Compares every replayed quantity with the live one.
@@ -137,6 +143,30 @@ pub fn replay_check(a: &RecordingAnalysis) -> ReplayCheck {
             c.void_ratio = c
                 .void_ratio
                 .max(rel((v - s.void_ratio_live).abs(), s.void_ratio_live.abs()));
+        }
+        if let Some(g) = s.gradient_replayed {
+            c.gradient_states += 1;
+            let scale = s.gradient_live.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            let d = (0..4)
+                .map(|k| (g[k] - s.gradient_live[k]).abs())
+                .fold(0.0, f64::max);
+            c.gradient = c.gradient.max(rel(d, scale));
+        }
+        if let Some((w, h, area)) = s.extents_replayed {
+            let (lw, lh, la) = s.extents_live;
+            let d = [(w, lw), (h, lh), (area, la)]
+                .iter()
+                .map(|(r, l)| rel((r - l).abs(), l.abs()))
+                .fold(0.0, f64::max);
+            c.extents = c.extents.max(d);
+        }
+        if let Some((t, r)) = s.kinetic_replayed {
+            c.kinetic_states += 1;
+            let (lt, lr) = s.kinetic_live;
+            let scale = (lt + lr).abs();
+            c.kinetic = c
+                .kinetic
+                .max(rel((t - lt).abs().max((r - lr).abs()), scale));
         }
         if let Some(n) = s.coordination_replayed {
             c.coordination_states += 1;

@@ -49,8 +49,9 @@ pub fn summary(a: &RecordingAnalysis) -> String {
     }
     let c = tables::replay_check(a);
     t.push_str(&format!(
-        "replay vs live: Love stress {} states, max relative difference {:.1e}; coordination {} states, max difference {:.1e}; void ratio {:.1e}; strain increments {}, max relative difference {:.1e}\n",
-        c.love_states, c.love, c.coordination_states, c.coordination, c.void_ratio, c.increments, c.increment
+        "replay vs live (largest relative difference): Love stress {:.1e} ({} states), strain since t = 0 {:.1e} ({} states), W, H, A {:.1e}, coordination {:.1e} ({} states), void ratio {:.1e}, kinetic energy {:.1e} ({} states), probe strain increments {:.1e} ({})\n",
+        c.love, c.love_states, c.gradient, c.gradient_states, c.extents, c.coordination,
+        c.coordination_states, c.void_ratio, c.kinetic, c.kinetic_states, c.increment, c.increments
     ));
     if let Some(p) = &a.probe {
         t.push_str(&report::envelope_summary(p, a.k_n_mpa));

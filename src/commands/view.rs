@@ -111,7 +111,10 @@ pub fn run(args: &ViewArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         };
         // The whole file was read only without a time range.
         let rate = if args.from.is_none() && args.to.is_none() {
-            format!(", {:.1} MB/s", summary.file_bytes as f64 / 1e6 / wall.max(1e-9))
+            format!(
+                ", {:.1} MB/s",
+                summary.file_bytes as f64 / 1e6 / wall.max(1e-9)
+            )
         } else {
             String::new()
         };

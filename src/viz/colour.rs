@@ -84,7 +84,11 @@ mod tests {
         for id in 0..100 {
             let (a, b) = (categorical(id), categorical(id + 1));
             let distance: i32 = (0..3).map(|i| (a[i] as i32 - b[i] as i32).abs()).sum();
-            assert!(distance > 60, "ids {id} and {} look alike: {a:?} {b:?}", id + 1);
+            assert!(
+                distance > 60,
+                "ids {id} and {} look alike: {a:?} {b:?}",
+                id + 1
+            );
         }
     }
 

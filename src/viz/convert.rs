@@ -185,7 +185,10 @@ pub enum Item {
     MembraneLoads(Arrows),
     /// One value per series of the plot ([`Plot::series`]).
     Series(Plot, Vec<f64>),
-    Event { text: String, level: Level },
+    Event {
+        text: String,
+        level: Level,
+    },
 }
 
 impl Item {
@@ -593,9 +596,7 @@ impl Converter {
                 self.load_reference = Some(traction);
             }
         }
-        let scale = self
-            .load_reference
-            .map_or(0.0, |s| LOAD_ARROW_FRACTION / s);
+        let scale = self.load_reference.map_or(0.0, |s| LOAD_ARROW_FRACTION / s);
         let mut a = Vec::new();
         let mut b = Vec::new();
         let mut arrows = Arrows {
@@ -669,7 +670,10 @@ impl Converter {
                 ],
             ),
         );
-        emit(stamp, Item::Series(Plot::Coordination, vec![s.coordination]));
+        emit(
+            stamp,
+            Item::Series(Plot::Coordination, vec![s.coordination]),
+        );
         if let Some(n0) = self.n0 {
             emit(
                 stamp,
@@ -818,10 +822,7 @@ mod tests {
         }
     }
 
-    fn collect(
-        conv: &mut Converter,
-        frames: &[(u64, Frame)],
-    ) -> Vec<(Stamp, Item)> {
+    fn collect(conv: &mut Converter, frames: &[(u64, Frame)]) -> Vec<(Stamp, Item)> {
         let mut out = Vec::new();
         for (t, f) in frames {
             conv.push(*t, f, &mut |s, i| out.push((s, i))).unwrap();
@@ -876,7 +877,13 @@ mod tests {
         let (stamp, Item::Polygons(p)) = &out[0] else {
             panic!("{out:?}")
         };
-        assert_eq!(*stamp, Stamp { step: 1, log_time: 1000 });
+        assert_eq!(
+            *stamp,
+            Stamp {
+                step: 1,
+                log_time: 1000
+            }
+        );
         assert_eq!(p.strips.len(), 2);
         for s in &p.strips {
             assert_eq!(s.len(), 5);
@@ -884,18 +891,21 @@ mod tests {
         }
         // Rotated a quarter turn counter-clockwise: the corner (−½, −½) goes to (½, −½).
         let corner = p.strips[0][0];
-        assert!((corner[0] - 1.0).abs() < 1e-6 && corner[1].abs() < 1e-6, "{corner:?}");
+        assert!(
+            (corner[0] - 1.0).abs() < 1e-6 && corner[1].abs() < 1e-6,
+            "{corner:?}"
+        );
         assert_eq!(p.strips[1][0], [1.0, 0.0]);
-        assert_eq!(p.colors, vec![colour::categorical(0), colour::categorical(1)]);
+        assert_eq!(
+            p.colors,
+            vec![colour::categorical(0), colour::categorical(1)]
+        );
     }
 
     #[test]
     fn polygons_wait_for_the_contacts_of_their_step() {
         let mut conv = Converter::new(&two_squares(), ColorBy::Coordination, None).unwrap();
-        let out = collect(
-            &mut conv,
-            &[(1000, particles(1, 0.0)), (1000, contacts(1))],
-        );
+        let out = collect(&mut conv, &[(1000, particles(1, 0.0)), (1000, contacts(1))]);
         let kinds: Vec<&str> = out.iter().map(|(_, i)| i.entity()).collect();
         assert_eq!(
             kinds,
@@ -906,7 +916,9 @@ mod tests {
                 entity::POLYGONS
             ]
         );
-        let Item::Polygons(p) = &out[3].1 else { panic!() };
+        let Item::Polygons(p) = &out[3].1 else {
+            panic!()
+        };
         assert_eq!(p.colors, vec![colour::coordination(1); 2]);
     }
 
@@ -921,17 +933,28 @@ mod tests {
         });
         let out = collect(
             &mut conv,
-            &[(1000, particles(1, 0.0)), (1000, contacts(1)), (1000, state)],
+            &[
+                (1000, particles(1, 0.0)),
+                (1000, contacts(1)),
+                (1000, state),
+            ],
         );
-        let Item::ForceChains(fc) = &out[0].1 else { panic!() };
+        let Item::ForceChains(fc) = &out[0].1 else {
+            panic!()
+        };
         assert_eq!(fc.strips, vec![vec![[0.5, 0.5], [1.5, 0.5]]]);
         assert_eq!(fc.radii, Radii::Each(vec![CHAIN_MEAN_RADIUS as f32]));
         assert_eq!(fc.colors, vec![palette::FORCE_CHAIN_SLIDING]);
-        let Item::SlidingContacts(s) = &out[2].1 else { panic!() };
+        let Item::SlidingContacts(s) = &out[2].1 else {
+            panic!()
+        };
         assert_eq!(s.positions, vec![[1.0, 0.5]]);
         // Each square: f·ℓ = 0.01 · 0.5, area 1: p = 0.0025, half the applied 0.005.
         let p = conv.pressure.as_ref().unwrap();
-        assert!((p[0] - 0.0025).abs() < 1e-15 && (p[1] - 0.0025).abs() < 1e-15, "{p:?}");
+        assert!(
+            (p[0] - 0.0025).abs() < 1e-15 && (p[1] - 0.0025).abs() < 1e-15,
+            "{p:?}"
+        );
         let polygons = out
             .iter()
             .find_map(|(_, i)| match i {
@@ -957,9 +980,15 @@ mod tests {
             ..Default::default()
         });
         let out = collect(&mut conv, &[(3000, membrane)]);
-        let Item::MembraneA(a) = &out[0].1 else { panic!() };
-        let Item::MembraneB(b) = &out[1].1 else { panic!() };
-        let Item::MembraneLoads(l) = &out[2].1 else { panic!() };
+        let Item::MembraneA(a) = &out[0].1 else {
+            panic!()
+        };
+        let Item::MembraneB(b) = &out[1].1 else {
+            panic!()
+        };
+        let Item::MembraneLoads(l) = &out[2].1 else {
+            panic!()
+        };
         assert_eq!(a.strips, vec![vec![[0.0, 0.0], [2.0, 0.0]]]);
         assert_eq!(b.strips.len(), 3);
         assert_eq!(l.origins.len(), 1 + 2 * 3);
@@ -1002,9 +1031,13 @@ mod tests {
             Err(ConvertError::BadSample(_))
         ));
         let mut conv = Converter::new(&two_squares(), ColorBy::Id, None).unwrap();
-        let Frame::Contacts(mut c) = contacts(1) else { unreachable!() };
+        let Frame::Contacts(mut c) = contacts(1) else {
+            unreachable!()
+        };
         c.j = vec![7];
-        let err = conv.push(1, &Frame::Contacts(c), &mut |_, _| {}).unwrap_err();
+        let err = conv
+            .push(1, &Frame::Contacts(c), &mut |_, _| {})
+            .unwrap_err();
         assert_eq!(
             err,
             ConvertError::BadParticle {

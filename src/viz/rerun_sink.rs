@@ -65,9 +65,9 @@ impl RerunSink {
             .recording_name(recording_name)
             .with_default_blueprint(blueprint(span));
         let rec = match target {
-            Target::Save(path) => builder.save(path).map_err(|e| {
-                VizError::Viewer(format!("cannot write {}: {e}", path.display()))
-            })?,
+            Target::Save(path) => builder
+                .save(path)
+                .map_err(|e| VizError::Viewer(format!("cannot write {}: {e}", path.display())))?,
             Target::Spawn => {
                 if viewer_on_path().is_none() {
                     return Err(VizError::Viewer(NO_VIEWER.to_owned()));
@@ -204,9 +204,17 @@ pub fn blueprint(span: Option<f64>) -> Blueprint {
     let plane = Spatial2DView::new("sample").with_origin(entity::WORLD);
     let mut plots: Vec<ContainerLike> = Plot::ALL
         .iter()
-        .map(|p| TimeSeriesView::new(p.title()).with_origin(p.entity()).into())
+        .map(|p| {
+            TimeSeriesView::new(p.title())
+                .with_origin(p.entity())
+                .into()
+        })
         .collect();
-    plots.push(TextLogView::new("events").with_origin(entity::EVENTS).into());
+    plots.push(
+        TextLogView::new("events")
+            .with_origin(entity::EVENTS)
+            .into(),
+    );
     let mut time = TimePanel::new()
         .with_state(PanelState::Collapsed)
         .with_timeline("sim_time")
@@ -215,11 +223,8 @@ pub fn blueprint(span: Option<f64>) -> Blueprint {
         time = time.with_playback_speed(span / PLAYBACK_SECONDS);
     }
     Blueprint::new(
-        Horizontal::new([
-            plane.into(),
-            Grid::new(plots).with_grid_columns(2).into(),
-        ])
-        .with_column_shares([1.0, 1.0]),
+        Horizontal::new([plane.into(), Grid::new(plots).with_grid_columns(2).into()])
+            .with_column_shares([1.0, 1.0]),
     )
     .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
     .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
