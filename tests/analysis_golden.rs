@@ -27,6 +27,21 @@ fn golden_recording_replays_bitwise() {
         (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
         "{c:?}"
     );
+    // Strain increments between relaxed states, measured on the earlier state's membrane, agree
+    // with the difference of the strains since t = 0 (another membrane, another reference) to
+    // first order in the strain.
+    assert!(!a.increments_between_states.is_empty());
+    for i in &a.increments_between_states {
+        let at = |step: u64| a.states.iter().find(|s| s.step == step).expect("state");
+        let (sa, sb) = (at(i.from_step), at(i.to_step));
+        let (e1, e3) = (sb.eps1 - sa.eps1, sb.eps3 - sa.eps3);
+        let size = e1.abs().max(e3.abs());
+        let tol = 0.05 * size + 2.0 * sa.eps1.abs().max(sa.eps3.abs()) * size;
+        assert!(
+            (i.d_eps1 - e1).abs() <= tol && (i.d_eps3 - e3).abs() <= tol,
+            "{i:?} vs ({e1:e}, {e3:e})"
+        );
+    }
     // N0 of the tiling from the recorded polygons matches the damage the states report.
     assert!(a.n0 > 3.0 && a.n0 < 6.0, "N0 = {}", a.n0);
     // ... and equals the generator's own count of Voronoi neighbours (an independent route).

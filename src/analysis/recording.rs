@@ -10,6 +10,7 @@ use super::envelope::{Envelope, EnvelopeAnalysis};
 use super::fabric::tiling_coordination;
 use super::failure::{FailureSurface, surface};
 use super::probe::{Increment, ProbeDataError, envelope};
+use super::replay::strain_increment;
 use super::state::{StateAnalysis, analyse_state};
 
 /// Histogram bins of N(φ) (10° each).
@@ -29,6 +30,24 @@ pub enum AnalysisError {
     Probe(#[from] ProbeDataError),
 }
 
+/// The strain increment of Eq. (6) between two consecutive relaxed states (compression positive),
+/// measured on the earlier state's membrane, with the applied stress change.
+#[derive(Clone, Debug, Serialize)]
+pub struct StageIncrement {
+    pub from_step: u64,
+    pub to_step: u64,
+    pub from_stage: String,
+    pub to_stage: String,
+    /// Over k_n.
+    pub d_sigma1: f64,
+    pub d_sigma3: f64,
+    pub d_eps1: f64,
+    pub d_eps3: f64,
+    /// (dε_v, dε_γ) of Eq. (6).
+    pub d_eps_v: f64,
+    pub d_eps_gamma: f64,
+}
+
 /// Everything the analysis found in one recording.
 #[derive(Debug, Serialize)]
 pub struct RecordingAnalysis {
@@ -39,6 +58,8 @@ pub struct RecordingAnalysis {
     /// N0 of the tiling.
     pub n0: f64,
     pub states: Vec<StateAnalysis>,
+    /// Between consecutive relaxed states that have particles and membrane recorded.
+    pub increments_between_states: Vec<StageIncrement>,
     #[serde(skip)]
     pub envelope: Option<Envelope>,
     pub probe: Option<EnvelopeAnalysis>,
@@ -74,6 +95,7 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
     let mut probe_states = Vec::new();
     let mut trials = Vec::new();
     let (mut seen_contacts, mut seen_state) = (false, false);
+    let mut relaxed: Vec<(proto::SampleState, proto::Particles, proto::Membrane)> = Vec::new();
     for item in rec.frames(&topics) {
         match item?.frame {
             Frame::Sample(s) => {
@@ -95,6 +117,9 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
                 let c = contacts.as_ref().filter(|c| c.step == s.step);
                 let m = membrane.as_ref().filter(|m| m.step == s.step);
                 states.push(analyse_state(&s, smp, n0, p, c, m, NORMAL_BINS));
+                if let (true, Some(p), Some(m)) = (s.relaxed, p, m) {
+                    relaxed.push((s.clone(), p.clone(), m.clone()));
+                }
             }
             Frame::Probe(p) => probe_states.push(*p),
             Frame::Trial(t) => trials.push(*t),
@@ -127,7 +152,27 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
         let a = env.analyse();
         (Some(env), Some(a), inc)
     };
+    let increments_between_states = relaxed
+        .windows(2)
+        .map(|w| {
+            let ((sa, pa, ma), (sb, pb, _)) = (&w[0], &w[1]);
+            let (d1, d3) = strain_increment(ma, pa, pb);
+            StageIncrement {
+                from_step: sa.step,
+                to_step: sb.step,
+                from_stage: sa.stage_name.clone(),
+                to_stage: sb.stage_name.clone(),
+                d_sigma1: sb.sigma1 - sa.sigma1,
+                d_sigma3: sb.sigma3 - sa.sigma3,
+                d_eps1: d1,
+                d_eps3: d3,
+                d_eps_v: d1 + d3,
+                d_eps_gamma: d1 - d3,
+            }
+        })
+        .collect();
     Ok(RecordingAnalysis {
+        increments_between_states,
         path: path.display().to_string(),
         k_n_mpa: k_n,
         particles: sample.x.len(),

@@ -86,6 +86,31 @@ pub fn envelope_csv(a: &RecordingAnalysis) -> Option<String> {
     Some(t)
 }
 
+/// One row per pair of consecutive relaxed states: the strain increment of Eq. (6).
+pub fn increments_csv(a: &RecordingAnalysis) -> String {
+    let k = a.k_n_mpa;
+    let mut t = String::from(
+        "from_step,to_step,from_stage,to_stage,d_sigma1_mpa,d_sigma3_mpa,d_eps1,d_eps3,d_eps_v,d_eps_gamma\n",
+    );
+    for i in &a.increments_between_states {
+        let _ = writeln!(
+            t,
+            "{},{},\"{}\",\"{}\",{},{},{},{},{},{}",
+            i.from_step,
+            i.to_step,
+            i.from_stage.replace('"', "'"),
+            i.to_stage.replace('"', "'"),
+            i.d_sigma1 * k,
+            i.d_sigma3 * k,
+            i.d_eps1,
+            i.d_eps3,
+            i.d_eps_v,
+            i.d_eps_gamma
+        );
+    }
+    t
+}
+
 /// One row per failure-search pressure.
 pub fn failure_csv(a: &RecordingAnalysis) -> Option<String> {
     let s = a.failure.as_ref()?;

@@ -105,6 +105,7 @@ pub fn run(args: &AnalyzeArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         print!("{text}");
         write(&dir.join("summary.txt"), &text)?;
         write(&dir.join("states.csv"), &tables::states_csv(&a))?;
+        write(&dir.join("increments.csv"), &tables::increments_csv(&a))?;
         if let Some(csv) = tables::envelope_csv(&a) {
             write(&dir.join("envelope.csv"), &csv)?;
         }
