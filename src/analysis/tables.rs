@@ -1,5 +1,9 @@
 //! CSV tables of one recording's analysis (stresses in MPa, angles in degrees), and the
 //! replay-against-live comparison.
+//!
+//! Strains here are compression positive, as the paper's soil-mechanics convention has them
+//! (ε1 = −dH/H > 0 when the sample shortens, so that E > 0): the negated displacement gradient.
+//! `polypack run`'s stage table and stages.csv print the gradient itself (extension positive).
 
 use std::fmt::Write as _;
 
@@ -11,7 +15,7 @@ use super::recording::RecordingAnalysis;
 pub fn states_csv(a: &RecordingAnalysis) -> String {
     let k = a.k_n_mpa;
     let mut t = String::from(
-        "step,time,stage,stage_name,relaxed,sigma1_mpa,sigma3_mpa,p_mpa,q_mpa,q_over_p,eps1,eps3,\
+        "step,time,stage,stage_name,relaxed,sigma1_mpa,sigma3_mpa,p_mpa,q_mpa,q_over_p,eps1_compressive,eps3_compressive,\
          coordination,damage,love_sigma1_mpa,love_sigma3_mpa,love_xy_mpa,void_ratio,\
          fabric_phi0_deg,fabric_b_over_a,eq14_amplitude\n",
     );
