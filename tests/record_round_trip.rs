@@ -89,6 +89,18 @@ fn every_message_type_reads_back_identical() {
         _ => None,
     });
     assert_eq!(read::<proto::Checkpoint>(&rec, topic::CHECKPOINT), want);
+    let want = of(&logged, topic::PROBE, |f| match f {
+        Frame::Probe(m) => Some((**m).clone()),
+        _ => None,
+    });
+    assert!(!want.is_empty());
+    assert_eq!(read::<proto::ProbeState>(&rec, topic::PROBE), want);
+    let want = of(&logged, topic::FAILURE, |f| match f {
+        Frame::Trial(m) => Some((**m).clone()),
+        _ => None,
+    });
+    assert!(!want.is_empty());
+    assert_eq!(read::<proto::FailureTrial>(&rec, topic::FAILURE), want);
 
     // All topics in one pass come back in the order they were logged.
     let topics: Vec<&str> = topic::ALL.iter().map(|(t, _)| *t).collect();
@@ -104,7 +116,7 @@ fn every_message_type_reads_back_identical() {
     }
 
     // Channels: one per topic, protobuf profile.
-    assert_eq!(rec.channels().len(), 7);
+    assert_eq!(rec.channels().len(), topic::ALL.len());
     for (topic, kind) in topic::ALL {
         let c = rec.channel(topic).expect("channel");
         assert_eq!(c.schema_name, kind.schema_name());
@@ -145,7 +157,7 @@ fn metadata_and_scene_attachment_are_present() {
     // The same from a scan, as a reader of an unfinished file sees it.
     let scan = rec.scan().expect("scan");
     assert!(scan.damage.is_empty() && scan.truncation.is_none());
-    assert_eq!(scan.topics.len(), 7);
+    assert_eq!(scan.topics.len(), topic::ALL.len());
     let on_disk: u64 = scan.topics.iter().map(|t| t.compressed_bytes).sum();
     assert!(on_disk <= scan.chunk_bytes && on_disk * 10 >= scan.chunk_bytes * 9);
 }

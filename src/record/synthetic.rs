@@ -239,12 +239,49 @@ impl Synthetic {
     }
 }
 
+impl Synthetic {
+    /// A probe state with every nested message filled.
+    pub fn probe_state(&mut self, step: u64, time: f64) -> proto::ProbeState {
+        proto::ProbeState {
+            phase: proto::ProbePhase::Loaded as i32,
+            direction: 3,
+            directions: 16,
+            theta: 3.0 * std::f64::consts::PI / 8.0,
+            magnitude: 6.25e-7,
+            outcome: "relaxed".to_owned(),
+            state: Some(self.state(step, time, 2, "probe 3 load")),
+            particles: Some(self.particles(step, time)),
+            contacts: Some(self.contacts(step, time)),
+            membrane: Some(self.membrane(step, time)),
+            d_eps1: self.rng.random_range(-1e-6..1e-6),
+            d_eps3: self.rng.random_range(-1e-6..1e-6),
+        }
+    }
+
+    /// A failure-search trial.
+    pub fn failure_trial(&mut self, step: u64, time: f64) -> proto::FailureTrial {
+        proto::FailureTrial {
+            p: 3.125e-3,
+            q: 2.1e-3,
+            pressure_index: 1,
+            trial: 4,
+            stable: false,
+            outcome: "failed in axial loading: strain 0.107 exceeds the cap 0.1".to_owned(),
+            q_lo: 2.0e-3,
+            q_hi: 2.1e-3,
+            state: Some(self.state(step, time, 1, "axial loading")),
+            steps: step,
+        }
+    }
+}
+
 /// What a synthetic run logged, in order: `(topic, time, frame)`.
 pub type Logged = Vec<(&'static str, f64, Frame)>;
 
 /// Logs a synthetic run: the sample, then `stages` stages of `frames` frames each (particles,
 /// contacts, membrane, state), events at every stage start and end, a checkpoint and an
-/// `end_chunk` at every stage end. Returns what was logged.
+/// `end_chunk` at every stage end, then a probe state and a failure trial. Returns what was
+/// logged.
 pub fn write_run(
     recorder: &mut Recorder,
     synthetic: &mut Synthetic,
@@ -307,6 +344,10 @@ pub fn write_run(
         recorder.end_chunk()?;
     }
     let t = f64::from(stages);
+    let probe = synthetic.probe_state(step, t);
+    log(recorder, topic::PROBE, t, Frame::Probe(Box::new(probe)))?;
+    let trial = synthetic.failure_trial(step, t);
+    log(recorder, topic::FAILURE, t, Frame::Trial(Box::new(trial)))?;
     let end = Synthetic::event(step, t, EventKind::RunEnd, stages, "", "done");
     log(recorder, topic::EVENTS, t, end.into())?;
     Ok(logged)
