@@ -309,8 +309,14 @@ pub fn merge(dir: &Path, plan: &Plan) -> Result<StudyReport, StudyError> {
         &h_per_seed,
     );
     if let Some(((q0, dq0), (th, dth))) = limit {
-        let per =
-            |k: usize| -> Vec<f64> { h_per_seed.iter().flatten().map(|f| f.params[k]).collect() };
+        let per = |k: usize| -> Vec<f64> {
+            h_per_seed
+                .iter()
+                .flatten()
+                .filter(|f| determined(f, k))
+                .map(|f| f.params[k])
+                .collect()
+        };
         for (name, value, err, values) in [("q0 [MPa]", q0, dq0, per(1)), ("ϑ", th, dth, per(3))] {
             let sc = scatter(&values);
             fits.push(FitRow {
@@ -343,6 +349,14 @@ pub fn merge(dir: &Path, plan: &Plan) -> Result<StudyReport, StudyError> {
     Ok(report)
 }
 
+/// Whether a sample's own fit determines parameter k: finite, with a standard error below ten
+/// times its size. Samples whose fit leaves it undetermined (too few or too similar stress
+/// states) are left out of the scatter.
+fn determined(f: &Fit, k: usize) -> bool {
+    let (v, e) = (f.params[k], f.std_errors[k]);
+    v.is_finite() && e.is_finite() && e <= 10.0 * v.abs()
+}
+
 fn push_fit(
     fits: &mut Vec<FitRow>,
     not_fitted: &mut Vec<String>,
@@ -356,8 +370,8 @@ fn push_fit(
                 let values: Vec<f64> = per_seed
                     .iter()
                     .flatten()
+                    .filter(|s| determined(s, k))
                     .map(|s| s.params[k])
-                    .filter(|v| v.is_finite())
                     .collect();
                 let sc = scatter(&values);
                 fits.push(FitRow {
@@ -738,7 +752,7 @@ pub fn markdown(r: &StudyReport) -> String {
             r.pending.join(", ")
         );
     }
-    t.push_str("## Fitted material parameters\n\nPooled over all samples with the fit's standard error; the scatter is the standard deviation of the same fit made sample by sample.\n\n| equation | parameter | value | std. error | per-sample mean | per-sample std | samples |\n|---|---|---|---|---|---|---|\n");
+    t.push_str("## Fitted material parameters\n\nPooled over all samples with the fit's standard error; the scatter is the standard deviation of the same fit made sample by sample (a sample whose own fit leaves a parameter undetermined, with a standard error above ten times its value, is left out of that parameter's scatter).\n\n| equation | parameter | value | std. error | per-sample mean | per-sample std | samples |\n|---|---|---|---|---|---|---|\n");
     for f in &r.fits {
         let _ = writeln!(
             t,
