@@ -83,6 +83,30 @@ pub enum StudyCommand {
     Task(StudyTaskArgs),
     /// Gather the finished tasks' recordings into DIR/report.md with its tables and figures.
     Merge(StudyDirArgs),
+    /// Write Slurm batch scripts for a planned study (DIR/slurm/): a job array with one index
+    /// per task, and the merge as a job after it; with --submit, submit both.
+    Slurm(StudySlurmArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct StudySlurmArgs {
+    /// The study directory holding manifest.json (`polypack study plan` writes it).
+    pub dir: PathBuf,
+    /// The partition (queue) of the jobs (default: the cluster's default partition).
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// Time limit of each job (default: the partition's).
+    #[arg(long, value_name = "HH:MM:SS")]
+    pub time: Option<String>,
+    /// CPUs of each job; a task runs its probe directions in parallel on them (default: 1).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub cpus_per_task: Option<u32>,
+    /// Memory of each job, e.g. 2G (default: the partition's).
+    #[arg(long, value_name = "M")]
+    pub mem: Option<String>,
+    /// Submit the array with sbatch, then the merge with --dependency=afterok on it.
+    #[arg(long)]
+    pub submit: bool,
 }
 
 #[derive(Debug, Args)]

@@ -8,9 +8,9 @@ use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use polypack::scene::Scene;
-use polypack::study::{self, Plan, report};
+use polypack::study::{self, Plan, StudyError, TaskRun, report, slurm};
 
-use crate::cli::{StudyCommand, StudyRunArgs};
+use crate::cli::{StudyCommand, StudyRunArgs, StudySlurmArgs};
 
 fn study_dir(args: &StudyRunArgs, scene: &Scene) -> PathBuf {
     args.out
@@ -41,6 +41,7 @@ fn plan(args: &StudyRunArgs) -> anyhow::Result<(PathBuf, Plan)> {
 }
 
 fn merge(dir: &Path, plan: &Plan, quiet: bool) -> anyhow::Result<()> {
+    study::check_recordings(dir, plan)?;
     let r = report::merge(dir, plan)?;
     let md = dir.join("report.md");
     println!(
@@ -95,15 +96,11 @@ pub fn run(cmd: StudyCommand, quiet: bool) -> anyhow::Result<ExitCode> {
         }
         StudyCommand::Task(args) => {
             let plan = Plan::read(&args.dir)?;
-            let ran = study::run_task(&args.dir, &plan, args.index)?;
+            let outcome = study::run_task(&args.dir, &plan, args.index)?;
             let t = plan.task(args.index)?;
-            println!(
-                "task {} {}: {}",
-                t.index,
-                t.name,
-                if ran { "done" } else { "already done" }
-            );
+            println!("task {} {}: {}", t.index, t.name, describe(&outcome));
         }
+        StudyCommand::Slurm(args) => slurm_command(&args)?,
         StudyCommand::Merge(args) => {
             let plan = Plan::read(&args.dir)?;
             merge(&args.dir, &plan, quiet)?;
@@ -113,7 +110,7 @@ pub fn run(cmd: StudyCommand, quiet: bool) -> anyhow::Result<ExitCode> {
             let todo = plan
                 .tasks
                 .iter()
-                .filter(|t| !study::is_done(&dir, t))
+                .filter(|t| study::needs_run(&dir, t))
                 .count();
             if !quiet {
                 eprintln!(
@@ -136,10 +133,16 @@ pub fn run(cmd: StudyCommand, quiet: bool) -> anyhow::Result<ExitCode> {
                 bar
             });
             let started = Instant::now();
-            let done = |_: usize, _: usize, t: &study::Task| {
+            let done = |_: usize, _: usize, t: &study::Task, r: &Result<TaskRun, StudyError>| {
                 if let Some(bar) = &bar {
                     bar.inc(1);
-                    bar.suspend(|| eprintln!("finished {}", t.name));
+                    match r {
+                        Ok(TaskRun::AlreadyDone) => {}
+                        Ok(outcome) => {
+                            bar.suspend(|| eprintln!("{}: {}", t.name, describe(outcome)))
+                        }
+                        Err(e) => bar.suspend(|| eprintln!("{}: failed: {e}", t.name)),
+                    }
                 }
             };
             let result = study::run_local(&dir, &plan, &done);
@@ -158,4 +161,79 @@ pub fn run(cmd: StudyCommand, quiet: bool) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// One line on what `study task` did.
+fn describe(outcome: &TaskRun) -> String {
+    let kept = |k: &Option<PathBuf>| {
+        k.as_ref().map_or(String::new(), |p| {
+            format!(
+                "; the interrupted attempt's recording is kept as {}",
+                p.display()
+            )
+        })
+    };
+    match outcome {
+        TaskRun::AlreadyDone => "already done".into(),
+        TaskRun::Ran { kept: k } => format!("done{}", kept(k)),
+        TaskRun::Resumed {
+            kept: k,
+            from,
+            stage,
+            time,
+        } => {
+            let source = if k.as_ref() == Some(from) {
+                format!("the interrupted attempt, kept as {}", from.display())
+            } else {
+                format!("{}{}", from.display(), kept(k))
+            };
+            format!(
+                "done, resumed from the checkpoint before stage {stage} (t = {time:.4} t0) of {source}"
+            )
+        }
+    }
+}
+
+/// `polypack study slurm DIR`: the scripts, and with --submit the two jobs.
+fn slurm_command(args: &StudySlurmArgs) -> anyhow::Result<()> {
+    let plan = Plan::read(&args.dir)?;
+    let resources = slurm::Resources {
+        partition: args.partition.clone(),
+        time: args.time.clone(),
+        cpus_per_task: args.cpus_per_task,
+        mem: args.mem.clone(),
+    };
+    // The jobs run this very binary, wherever Slurm starts them.
+    let exe = std::env::current_exe().context("cannot find the path of the running polypack")?;
+    let scripts = slurm::write_scripts(&args.dir, &plan, &exe, &resources)?;
+    println!(
+        "wrote {} (a job array over {} tasks) and {}",
+        scripts.array.display(),
+        scripts.tasks,
+        scripts.merge.display()
+    );
+    if !args.submit {
+        println!(
+            "submit both with `polypack study slurm {} --submit`, or by hand: `sbatch {}`, then \
+             `sbatch --dependency=afterok:ARRAY_JOB {}`",
+            args.dir.display(),
+            scripts.array.display(),
+            scripts.merge.display()
+        );
+        return Ok(());
+    }
+    let jobs = slurm::submit(&scripts)?;
+    println!(
+        "submitted job array {} (tasks 0-{})",
+        jobs.array_job,
+        scripts.tasks - 1
+    );
+    println!(
+        "submitted merge job {} (runs after every task of job {} succeeded; report {})",
+        jobs.merge_job,
+        jobs.array_job,
+        scripts.dir.join("report.md").display()
+    );
+    println!("job output: {}", scripts.logs.display());
+    Ok(())
 }

@@ -4,11 +4,17 @@
 //! - [`Plan`]: from a scene with `[study]`, one probe task per (seed, p, q) and one failure task
 //!   per (seed, failure pressure); written to `manifest.json` in the study directory.
 //! - [`run_task`]: runs exactly one task into `tasks/<name>/run.mcap`. A task is done when its
-//!   `done.json` exists (written after its recording was closed); running a done task again does
-//!   nothing, so an interrupted study resumes where it stopped.
+//!   `done.json` exists (written after its recording was closed) and its recording is complete;
+//!   running a done task again does nothing, so an interrupted study resumes where it stopped.
+//!   A task interrupted midway (killed, out of time) is resumed: its recording is kept as
+//!   `run.partial-N.mcap`, and a probe task continues from the last checkpoint of its earlier
+//!   attempts into a fresh `run.mcap` (bit-identical to an uninterrupted run from there on). A
+//!   failure search records no checkpoints and is run again whole.
 //! - [`run_local`]: every task not yet done, in parallel (rayon), then [`report::merge`].
+//! - [`slurm`]: the same tasks as a Slurm job array, with the merge as a dependent job.
 
 pub mod report;
+pub mod slurm;
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -17,6 +23,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::protocol::execute::{ExecuteError, Options, error_chain, execute};
+use crate::record::{Recording, proto, topic};
 use crate::scene::{FailureSearch, Scene, SceneError, drive_stages};
 
 /// The manifest format; a manifest of another version is refused.
@@ -71,6 +78,34 @@ pub enum StudyError {
     Scene(#[from] SceneError),
     #[error("task {name}: {message}")]
     Task { name: String, message: String },
+    #[error("{}", missing_recordings(dir, missing))]
+    MissingRecording {
+        dir: PathBuf,
+        /// (index, recording) of every task marked done whose recording is gone.
+        missing: Vec<(usize, PathBuf)>,
+    },
+    #[error("{0}")]
+    Slurm(String),
+}
+
+fn missing_recordings(dir: &Path, missing: &[(usize, PathBuf)]) -> String {
+    let list: Vec<String> = missing
+        .iter()
+        .map(|(index, path)| format!("task {index} ({})", path.display()))
+        .collect();
+    let first = missing.first().map_or(0, |(index, _)| *index);
+    format!(
+        "{} marked done (done.json) but the recording is missing: {}. The merge needs every \
+         recording; run the task again with `polypack study task {} --index {first}` (a done task \
+         whose recording is gone is redone), or run `polypack study run` on the study",
+        if missing.len() == 1 {
+            "a task is".to_string()
+        } else {
+            format!("{} tasks are", missing.len())
+        },
+        list.join(", "),
+        dir.display(),
+    )
 }
 
 fn io(path: &Path, e: impl std::fmt::Display) -> StudyError {
@@ -203,26 +238,175 @@ pub fn task_scene(study_scene: &Scene, task: &Task) -> Scene {
     s.with_probe_hold()
 }
 
-/// Runs task `index` of the plan in `dir`, unless it is done. Returns whether it ran.
-pub fn run_task(dir: &Path, plan: &Plan, index: usize) -> Result<bool, StudyError> {
+/// Whether the recording at `path` exists and was closed cleanly.
+fn recording_complete(path: &Path) -> bool {
+    Recording::open(path).is_ok_and(|r| r.is_complete())
+}
+
+/// Whether [`run_task`] would run the task: it is not done, or its recording is gone or damaged.
+pub fn needs_run(dir: &Path, task: &Task) -> bool {
+    !(is_done(dir, task) && recording_complete(&task_recording(dir, task)))
+}
+
+/// Every task marked done has its recording, which the merge reads.
+pub fn check_recordings(dir: &Path, plan: &Plan) -> Result<(), StudyError> {
+    let missing: Vec<(usize, PathBuf)> = plan
+        .tasks
+        .iter()
+        .filter(|t| is_done(dir, t))
+        .map(|t| (t.index, task_recording(dir, t)))
+        .filter(|(_, path)| !path.is_file())
+        .collect();
+    if missing.is_empty() {
+        Ok(())
+    } else {
+        Err(StudyError::MissingRecording {
+            dir: dir.to_path_buf(),
+            missing,
+        })
+    }
+}
+
+/// The recordings of a task's earlier, unfinished attempts, `run.partial-N.mcap`, by N.
+pub fn partial_recordings(task_dir: &Path) -> Vec<(u32, PathBuf)> {
+    let mut found: Vec<(u32, PathBuf)> = std::fs::read_dir(task_dir)
+        .into_iter()
+        .flatten()
+        .filter_map(Result::ok)
+        .filter_map(|entry| {
+            let name = entry.file_name();
+            let n = name
+                .to_str()?
+                .strip_prefix("run.partial-")?
+                .strip_suffix(".mcap")?
+                .parse()
+                .ok()?;
+            Some((n, entry.path()))
+        })
+        .collect();
+    found.sort();
+    found
+}
+
+/// The checkpoint to continue `scene` from: over every earlier attempt's recording of this same
+/// scene, the one before the latest stage that still has to run. A checkpoint after the last
+/// stage is not used: the probe's base state needs the membrane as it was at the end of that
+/// stage, which a checkpoint does not store (the runner rebuilds the membrane at the first step
+/// of every stage instead), so the last stage (the probe hold) is run again before the probe.
+fn resume_point(task_dir: &Path, scene: &Scene) -> Option<(proto::Checkpoint, PathBuf)> {
+    let mut best: Option<(proto::Checkpoint, PathBuf)> = None;
+    for (_, path) in partial_recordings(task_dir) {
+        // A truncated file is recovered up to its last whole chunk; one that cannot be read at
+        // all holds nothing to resume from.
+        let Ok(rec) = Recording::open(&path) else {
+            continue;
+        };
+        let same_scene = rec
+            .attachments()
+            .iter()
+            .any(|a| a.name.ends_with(".toml") && a.data == scene.source.as_bytes());
+        if !same_scene {
+            continue;
+        }
+        let checkpoints = rec
+            .messages::<proto::Checkpoint>(topic::CHECKPOINT)
+            .filter_map(Result::ok)
+            .map(|(_, cp)| cp)
+            .filter(|cp| (cp.stage as usize) < scene.stages.len());
+        for cp in checkpoints {
+            let later = best.as_ref().is_none_or(|(b, _)| {
+                cp.stage > b.stage || (cp.stage == b.stage && cp.time > b.time)
+            });
+            if later {
+                best = Some((cp, path.clone()));
+            }
+        }
+    }
+    best
+}
+
+/// What [`run_task`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TaskRun {
+    /// The task was done (its `done.json` and a complete recording exist): nothing ran.
+    AlreadyDone,
+    /// Ran from t = 0; `kept` names an earlier attempt's recording, kept under that name.
+    Ran { kept: Option<PathBuf> },
+    /// Continued from the checkpoint before stage `stage` (at simulated time `time`) of the
+    /// earlier attempt recorded in `from`; `kept` as for `Ran`.
+    Resumed {
+        kept: Option<PathBuf>,
+        from: PathBuf,
+        stage: usize,
+        time: f64,
+    },
+}
+
+impl TaskRun {
+    /// Whether anything ran.
+    pub fn ran(&self) -> bool {
+        *self != TaskRun::AlreadyDone
+    }
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name().map_or_else(
+        || path.display().to_string(),
+        |f| f.to_string_lossy().into_owned(),
+    )
+}
+
+/// Runs task `index` of the plan in `dir`, unless it is done.
+///
+/// A task with a recording but no `done.json` was interrupted (killed, out of time, or stopped
+/// by an error): its recording is renamed `run.partial-N.mcap` (N = 1, 2, … for successive
+/// attempts) and the task runs again into a fresh `run.mcap` — a probe task from the latest
+/// usable checkpoint of its earlier attempts (see [`resume_point`]), a failure search, which
+/// records no checkpoints, from the start. The engine is deterministic and a resume
+/// bit-identical, so the result is that of an uninterrupted run. A task marked done whose
+/// recording is missing or damaged is run again too.
+pub fn run_task(dir: &Path, plan: &Plan, index: usize) -> Result<TaskRun, StudyError> {
     let task = plan.task(index)?;
-    if is_done(dir, task) {
-        return Ok(false);
+    let tdir = task_dir(dir, task);
+    let path = task_recording(dir, task);
+    let marker = tdir.join("done.json");
+    if marker.is_file() {
+        if recording_complete(&path) {
+            return Ok(TaskRun::AlreadyDone);
+        }
+        std::fs::remove_file(&marker).map_err(|e| io(&marker, e))?;
     }
     let scene = task_scene(&plan.scene()?, task);
-    let tdir = task_dir(dir, task);
     std::fs::create_dir_all(&tdir).map_err(|e| io(&tdir, e))?;
-    let path = task_recording(dir, task);
+    let kept = if path.exists() {
+        let n = partial_recordings(&tdir).last().map_or(1, |(n, _)| n + 1);
+        let partial = tdir.join(format!("run.partial-{n}.mcap"));
+        std::fs::rename(&path, &partial).map_err(|e| io(&path, e))?;
+        Some(partial)
+    } else {
+        None
+    };
+    let resume = match task.kind {
+        TaskKind::Probe { .. } => resume_point(&tdir, &scene),
+        TaskKind::Failure { .. } => None,
+    };
+    let mut metadata: std::collections::BTreeMap<String, String> = [
+        ("study_task".to_string(), task.name.clone()),
+        ("study_index".to_string(), index.to_string()),
+    ]
+    .into_iter()
+    .collect();
+    if let Some((cp, from)) = &resume {
+        metadata.insert("resumed_from".into(), file_name(from));
+        metadata.insert("resumed_at_time".into(), format!("{}", cp.time));
+        metadata.insert("resumed_before_stage".into(), cp.stage.to_string());
+    }
     let result = execute(
         &scene,
         Options {
             recording: Some(path.clone()),
-            metadata: [
-                ("study_task".to_string(), task.name.clone()),
-                ("study_index".to_string(), index.to_string()),
-            ]
-            .into_iter()
-            .collect(),
+            metadata,
+            resume: resume.as_ref().map(|(cp, _)| cp),
             ..Options::default()
         },
     );
@@ -235,27 +419,35 @@ pub fn run_task(dir: &Path, plan: &Plan, index: usize) -> Result<bool, StudyErro
         "recording": path.file_name().map(|f| f.to_string_lossy().into_owned()),
         "messages": done.recording.as_ref().map(|(_, s)| s.messages),
         "probe_skipped": done.probe_skipped,
+        "resumed_from": resume.as_ref().map(|(_, from)| file_name(from)),
+        "resumed_before_stage": resume.as_ref().map(|(cp, _)| cp.stage),
     });
-    let marker = tdir.join("done.json");
     std::fs::write(&marker, summary.to_string()).map_err(|e| io(&marker, e))?;
-    Ok(true)
+    Ok(match resume {
+        Some((cp, from)) => TaskRun::Resumed {
+            kept,
+            from,
+            stage: cp.stage as usize,
+            time: cp.time,
+        },
+        None => TaskRun::Ran { kept },
+    })
 }
 
-/// Runs every task not yet done, in parallel; `done(k, total, task)` is called as each ends.
-/// Tasks that fail are reported together at the end; the others still run.
-pub fn run_local(
-    dir: &Path,
-    plan: &Plan,
-    done: &(dyn Fn(usize, usize, &Task) + Sync),
-) -> Result<usize, StudyError> {
+/// Told `(k, total, task, outcome)` as the k-th task of `total` ends.
+pub type OnTaskDone<'a> = dyn Fn(usize, usize, &Task, &Result<TaskRun, StudyError>) + Sync + 'a;
+
+/// Runs every task not yet done, in parallel; `done(k, total, task, outcome)` is called as each
+/// ends. Tasks that fail are reported together at the end; the others still run.
+pub fn run_local(dir: &Path, plan: &Plan, done: &OnTaskDone<'_>) -> Result<usize, StudyError> {
     let count = AtomicUsize::new(0);
     let total = plan.tasks.len();
-    let results: Vec<Result<bool, StudyError>> = plan
+    let results: Vec<Result<TaskRun, StudyError>> = plan
         .tasks
         .par_iter()
         .map(|t| {
             let r = run_task(dir, plan, t.index);
-            done(count.fetch_add(1, Ordering::Relaxed) + 1, total, t);
+            done(count.fetch_add(1, Ordering::Relaxed) + 1, total, t, &r);
             r
         })
         .collect();
@@ -263,8 +455,8 @@ pub fn run_local(
     let mut errors = Vec::new();
     for r in results {
         match r {
-            Ok(true) => ran += 1,
-            Ok(false) => {}
+            Ok(r) if r.ran() => ran += 1,
+            Ok(_) => {}
             Err(e) => errors.push(e.to_string()),
         }
     }
