@@ -2,28 +2,15 @@
 //! and on cut copies: one item per recorded message, closed polygon loops, decimation and time
 //! range, and a truncated file converted up to its last complete chunk.
 
+mod viewer_common;
+
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
 
 use polypack::record::proto::{Contacts, Particles};
 use polypack::record::{Recording, topic};
 use polypack::viz::{self, ColorBy, Item, Options, Plot, Stamp, entity};
 
-fn golden() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings");
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .expect("recordings/")
-        .map(|e| e.expect("a directory entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
-        .collect();
-    paths.sort();
-    assert!(
-        !paths.is_empty(),
-        "no golden recording in {}",
-        dir.display()
-    );
-    paths
-}
+use viewer_common::{chunks, golden};
 
 fn convert(rec: &Recording, options: &Options) -> (viz::Summary, Vec<(Stamp, Item)>) {
     let mut items = Vec::new();
@@ -226,24 +213,6 @@ fn decimation_and_time_range_pick_messages() {
         &mut |_| {},
     );
     assert!(empty.is_err());
-}
-
-/// Byte ranges of the chunk records of an MCAP file (record = opcode, u64 length, body).
-fn chunks(bytes: &[u8]) -> Vec<std::ops::Range<usize>> {
-    const CHUNK: u8 = 0x06;
-    const DATA_END: u8 = 0x0f;
-    let mut out = Vec::new();
-    let mut at = 8;
-    while at + 9 <= bytes.len() {
-        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().expect("8 bytes")) as usize;
-        match bytes[at] {
-            CHUNK => out.push(at..at + 9 + len),
-            DATA_END => break,
-            _ => {}
-        }
-        at += 9 + len;
-    }
-    out
 }
 
 #[test]

@@ -8,11 +8,15 @@
 //! rerun-sdk into a venv); then they fail.
 #![cfg(feature = "viewer")]
 
+mod viewer_common;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use polypack::record::{Recording, topic};
+
+use viewer_common::{chunks, golden};
 
 /// The viewer's CLI, if there is one.
 fn rerun() -> Option<PathBuf> {
@@ -78,22 +82,6 @@ fn view(args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("the polypack binary runs")
-}
-
-fn golden() -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings");
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .expect("recordings/")
-        .map(|e| e.expect("a directory entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
-        .collect();
-    paths.sort();
-    assert!(
-        !paths.is_empty(),
-        "no golden recording in {}",
-        dir.display()
-    );
-    paths
 }
 
 /// Converts `mcap` to `rrd` with the real binary; returns its stderr.
@@ -249,24 +237,6 @@ fn the_timelines_are_step_and_sim_time() {
     assert!(stdout.contains("index_name: step"), "{stdout}");
     assert!(stdout.contains("index_name: sim_time"), "{stdout}");
     assert!(!stdout.contains("index_name: log_time"), "{stdout}");
-}
-
-/// Byte ranges of the chunk records of an MCAP file (record = opcode, u64 length, body).
-fn chunks(bytes: &[u8]) -> Vec<std::ops::Range<usize>> {
-    const CHUNK: u8 = 0x06;
-    const DATA_END: u8 = 0x0f;
-    let mut out = Vec::new();
-    let mut at = 8;
-    while at + 9 <= bytes.len() {
-        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().expect("8 bytes")) as usize;
-        match bytes[at] {
-            CHUNK => out.push(at..at + 9 + len),
-            DATA_END => break,
-            _ => {}
-        }
-        at += 9 + len;
-    }
-    out
 }
 
 #[test]
@@ -465,8 +435,19 @@ fn without_save_the_recording_streams_to_the_viewer() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "polypack view failed: {stderr}");
     assert!(stderr.contains("sent to the viewer"), "{stderr}");
-    // Give the server a moment to write, then stop it (SIGTERM: it closes the file).
-    std::thread::sleep(Duration::from_secs(1));
+    // Let the server write what it received (until the file stops growing), then stop it
+    // (SIGTERM: it closes the file).
+    let size = || std::fs::metadata(&captured).map_or(0, |m| m.len());
+    let mut last = u64::MAX;
+    let start = Instant::now();
+    while size() != last || last == 0 {
+        assert!(
+            start.elapsed() < Duration::from_secs(30),
+            "the saving viewer wrote nothing"
+        );
+        last = size();
+        std::thread::sleep(Duration::from_millis(500));
+    }
     drop(server);
 
     let rec = Recording::open(mcap).expect("opens");

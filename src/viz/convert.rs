@@ -3,6 +3,8 @@
 //! ([`super::Sink`]) decides how to show them.
 
 use crate::analysis::fabric::{damage, tiling_coordination};
+use crate::geometry::area_centroid;
+use crate::math::Point;
 use crate::record::proto::{self, EventKind, SegmentKind};
 use crate::record::{Frame, log_time};
 
@@ -124,7 +126,7 @@ impl Plot {
             Plot::Strain => "strain (extension positive)",
             Plot::Energy => "energy (k_n ℓ0²)",
             Plot::Coordination => "coordination N",
-            Plot::Damage => "damage d = (N0 − N)/N0, N0 of the tiling",
+            Plot::Damage => "damage d = (N0 − N)/N0",
         }
     }
 
@@ -340,7 +342,13 @@ impl Converter {
             .collect();
         let area = offsets
             .windows(2)
-            .map(|w| shoelace(&body[w[0]..w[1]]))
+            .map(|w| {
+                let corners: Vec<Point> = body[w[0]..w[1]]
+                    .iter()
+                    .map(|&[x, y]| Point::new(x, y))
+                    .collect();
+                area_centroid(&corners, Point::origin()).0
+            })
             .collect();
         Ok(Converter {
             color_by,
@@ -774,18 +782,6 @@ fn event_item(e: &proto::Event) -> Item {
     }
     text.push_str(&format!(" (step {})", e.step));
     Item::Event { text, level }
-}
-
-/// Area of a polygon (counter-clockwise positive).
-fn shoelace(v: &[[f64; 2]]) -> f64 {
-    let n = v.len();
-    (0..n)
-        .map(|k| {
-            let (a, b) = (v[k], v[(k + 1) % n]);
-            a[0] * b[1] - b[0] * a[1]
-        })
-        .sum::<f64>()
-        / 2.0
 }
 
 /// `log_time` of `t` in t0, for time-range bounds: negative or NaN is the start, past the
