@@ -4,6 +4,8 @@
 //! errors: a task index out of range, a manifest of another version, a done task whose recording
 //! is gone.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -11,53 +13,22 @@ use std::time::{Duration, Instant};
 use polypack::record::{Recording, proto, topic};
 use prost::Message;
 
-/// tests/study_run.rs's study, on one sample: two probes (task 1 with an axial stage: three
-/// stages with the probe hold) and two failure searches.
-const STUDY: &str = r#"
-[sample]
-nx = 5
-ny = 5
+use common::{ok, polypack};
 
-[numerics.relaxation]
-max_time = 3.0
-
-[probe]
-directions = 4
-
-[study]
-seeds = [1]
-pressures = [0.5]
-q_over_p = [0.0, 0.3]
-failure_pressures = [0.25, 0.5]
-failure_tolerance = 0.25
-
-[recording]
-particles = "relaxed"
-membrane = "relaxed"
-state = "relaxed"
-"#;
+/// The small study on one sample: two probes (task 1 with an axial stage: three stages with
+/// the probe hold) and two failure searches.
+fn study() -> String {
+    common::SMALL_STUDY
+        .replace("seeds = [1, 2]", "seeds = [1]")
+        .replace(
+            "failure_pressures = [0.25, 0.5, 0.75]",
+            "failure_pressures = [0.25, 0.5]",
+        )
+}
 
 /// The probe task with three stages (isotropic, axial, probe hold).
 const PROBE_TASK: usize = 1;
 const FAILURE_TASK: usize = 2;
-
-fn polypack(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_polypack"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("runs")
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "polypack failed: {}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 fn task_dir(study: &Path, index: usize) -> PathBuf {
     let prefix = format!("{index:04}-");
@@ -167,7 +138,7 @@ fn kill_midway(study: &Path, index: usize, ready: &dyn Fn(&Path) -> bool) {
 #[test]
 fn a_killed_task_run_again_finishes_the_study_with_the_uninterrupted_result() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    std::fs::write(tmp.path().join("study.toml"), STUDY).expect("write");
+    std::fs::write(tmp.path().join("study.toml"), study()).expect("write");
     ok(&polypack(
         &["--quiet", "study", "run", "study.toml", "--out", "whole"],
         tmp.path(),
@@ -262,7 +233,7 @@ fn cut(path: &Path, to: &Path, holds: &dyn Fn(&Path) -> bool) {
 #[test]
 fn a_recording_cut_after_its_last_checkpoint_reruns_the_probe_hold_and_probes() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    std::fs::write(tmp.path().join("study.toml"), STUDY).expect("write");
+    std::fs::write(tmp.path().join("study.toml"), study()).expect("write");
     let index = PROBE_TASK.to_string();
     for dir in ["whole", "cut"] {
         ok(&polypack(
@@ -344,7 +315,7 @@ fn a_recording_cut_after_its_last_checkpoint_reruns_the_probe_hold_and_probes() 
 #[test]
 fn bad_indices_other_manifests_and_missing_recordings_are_clear_errors() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    std::fs::write(tmp.path().join("study.toml"), STUDY).expect("write");
+    std::fs::write(tmp.path().join("study.toml"), study()).expect("write");
     ok(&polypack(
         &["--quiet", "study", "plan", "study.toml", "--out", "s"],
         tmp.path(),

@@ -1,40 +1,11 @@
 //! The study protocol on two small samples with few directions: it finishes, writes every
 //! table, resumes without redoing anything, and refuses bad task indices and manifests.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
-const STUDY: &str = r#"
-[sample]
-nx = 5
-ny = 5
+use common::polypack;
 
-[numerics.relaxation]
-max_time = 3.0
-
-[probe]
-directions = 4
-
-[study]
-seeds = [1, 2]
-pressures = [0.5]
-q_over_p = [0.0, 0.3]
-failure_pressures = [0.25, 0.5, 0.75]
-failure_tolerance = 0.25
-
-[recording]
-particles = "relaxed"
-membrane = "relaxed"
-state = "relaxed"
-"#;
-
-fn polypack(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_polypack"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("runs")
-}
+const STUDY: &str = common::SMALL_STUDY;
 
 #[test]
 fn a_two_sample_study_runs_resumes_and_reports() {

@@ -6,53 +6,17 @@
 //! one with `.ci/slurm-up.sh` and sets POLYPACK_REQUIRE_SLURM=1, under which a missing or dead
 //! Slurm fails the test. Without that variable the test says SKIPPED.
 
+mod common;
+
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// tests/study_run.rs's study: two samples, four probes, six failure searches (10 tasks).
-const STUDY: &str = r#"
-[sample]
-nx = 5
-ny = 5
+use common::{ok, polypack};
 
-[numerics.relaxation]
-max_time = 3.0
-
-[probe]
-directions = 4
-
-[study]
-seeds = [1, 2]
-pressures = [0.5]
-q_over_p = [0.0, 0.3]
-failure_pressures = [0.25, 0.5, 0.75]
-failure_tolerance = 0.25
-
-[recording]
-particles = "relaxed"
-membrane = "relaxed"
-state = "relaxed"
-"#;
+/// The small study of tests/study_run.rs (10 tasks).
+const STUDY: &str = common::SMALL_STUDY;
 const TASKS: usize = 10;
-
-fn polypack(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_polypack"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("runs")
-}
-
-fn ok(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "polypack failed: {}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
 
 fn planned() -> tempfile::TempDir {
     let tmp = tempfile::tempdir().expect("temp dir");

@@ -100,3 +100,49 @@ impl polypack::dynamics::Loading for Confinement {
         Ok(())
     }
 }
+
+/// The small study of the study tests: two 5 × 5 samples, a 4-direction probe at q/p = 0 and
+/// 0.3 (p = 0.5 MPa) and failure searches at three pressures (10 tasks, ≈ 20 s on 2 cores).
+pub const SMALL_STUDY: &str = r#"
+[sample]
+nx = 5
+ny = 5
+
+[numerics.relaxation]
+max_time = 3.0
+
+[probe]
+directions = 4
+
+[study]
+seeds = [1, 2]
+pressures = [0.5]
+q_over_p = [0.0, 0.3]
+failure_pressures = [0.25, 0.5, 0.75]
+failure_tolerance = 0.25
+
+[recording]
+particles = "relaxed"
+membrane = "relaxed"
+state = "relaxed"
+"#;
+
+/// Runs the polypack binary with `args` in `dir`.
+pub fn polypack(args: &[&str], dir: &std::path::Path) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_polypack"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("runs")
+}
+
+/// The stdout of a run that must have succeeded (its output in the panic message if not).
+pub fn ok(out: &std::process::Output) -> String {
+    assert!(
+        out.status.success(),
+        "polypack failed: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
