@@ -77,18 +77,6 @@ fn probe_bytes(path: &Path) -> (Vec<Vec<u8>>, Vec<u8>) {
     (probes, last_state)
 }
 
-/// The merged report, without what names the study directory (the figures' paths).
-fn report(study: &Path) -> (serde_json::Value, Vec<String>) {
-    let text = std::fs::read_to_string(study.join("report/study.json")).expect("study.json");
-    let mut json: serde_json::Value = serde_json::from_str(&text).expect("json");
-    json.as_object_mut().expect("object").remove("figures");
-    let tables = ["probes.csv", "failures.csv", "fits.csv"]
-        .iter()
-        .map(|f| std::fs::read_to_string(study.join("report").join(f)).expect("table"))
-        .collect();
-    (json, tables)
-}
-
 /// Spawns `study task DIR --index I` and kills it (SIGKILL: a node lost, a time limit hit) as
 /// soon as `ready(recording)` holds. Fails if the task finished first.
 fn kill_midway(study: &Path, index: usize, ready: &dyn Fn(&Path) -> bool) {
@@ -208,7 +196,7 @@ fn a_killed_task_run_again_finishes_the_study_with_the_uninterrupted_result() {
         String::from_utf8_lossy(&out.stderr)
     );
     let whole = tmp.path().join("whole");
-    assert_eq!(report(&killed), report(&whole));
+    assert_eq!(common::study_report(&killed), common::study_report(&whole));
     assert_eq!(
         probe_bytes(&tdir.join("run.mcap")),
         probe_bytes(&task_dir(&whole, PROBE_TASK).join("run.mcap")),
@@ -300,8 +288,8 @@ fn a_recording_cut_after_its_last_checkpoint_reruns_the_probe_hold_and_probes() 
         ok(&polypack(&["--quiet", "study", "merge", dir], tmp.path()));
     }
     assert_eq!(
-        report(&tmp.path().join("cut")),
-        report(&tmp.path().join("whole"))
+        common::study_report(&tmp.path().join("cut")),
+        common::study_report(&tmp.path().join("whole"))
     );
 
     // Done now: nothing runs.

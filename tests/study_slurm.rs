@@ -207,18 +207,6 @@ fn logs(dir: &Path) -> String {
     text
 }
 
-/// The merged report, without what names the study directory (the figures' paths).
-fn report(study: &Path) -> (serde_json::Value, Vec<String>) {
-    let text = std::fs::read_to_string(study.join("report/study.json")).expect("study.json");
-    let mut json: serde_json::Value = serde_json::from_str(&text).expect("json");
-    json.as_object_mut().expect("object").remove("figures");
-    let tables = ["probes.csv", "failures.csv", "fits.csv"]
-        .iter()
-        .map(|f| std::fs::read_to_string(study.join("report").join(f)).expect("table"))
-        .collect();
-    (json, tables)
-}
-
 #[test]
 fn a_study_submitted_as_a_slurm_job_array_reports_as_the_local_runner() {
     if let Some(why) = slurm_unavailable() {
@@ -309,7 +297,10 @@ fn a_study_submitted_as_a_slurm_job_array_reports_as_the_local_runner() {
         std::fs::read_to_string(log_dir.join(format!("merge-{merge}.out"))).expect("merge log");
     assert!(merge_log.contains("fitted parameters"), "{merge_log}");
 
-    assert_eq!(report(&s), report(&tmp.path().join("local")));
+    assert_eq!(
+        common::study_report(&s),
+        common::study_report(&tmp.path().join("local"))
+    );
     eprintln!(
         "Slurm study of {TASKS} tasks: submitted, run and merged in {:.1} s (with the local run \
          beside it)",

@@ -14,6 +14,7 @@ use crate::membrane::{average_displacement_gradient, enclosed_area, extents};
 use crate::record::proto;
 
 use super::fabric::{Fabric, damage, fabric};
+use super::replay::material_points;
 
 /// The membrane's points of a recorded membrane frame.
 pub fn membrane_points(m: &proto::Membrane) -> Vec<Point> {
@@ -78,15 +79,12 @@ pub fn void_ratio(sample: &proto::Sample, contacts: &proto::Contacts, area: Real
 /// it: the membrane's material points placed in the initial poses of `/sample` against the
 /// membrane's recorded points. Row-major [G_xx, G_xy, G_yx, G_yy], extension positive.
 pub fn gradient_since_start(sample: &proto::Sample, membrane: &proto::Membrane) -> [Real; 4] {
-    let reference: Vec<Point> = membrane
-        .particle
+    let initial: Vec<Isometry> = (0..sample.x.len())
+        .map(|k| Isometry::new(Vector::new(sample.x[k], sample.y[k]), sample.angle[k]))
+        .collect();
+    let reference: Vec<Point> = material_points(membrane)
         .iter()
-        .zip(membrane.body_x.iter().zip(&membrane.body_y))
-        .map(|(&k, (x, y))| {
-            let k = k as usize;
-            Isometry::new(Vector::new(sample.x[k], sample.y[k]), sample.angle[k])
-                * Point::new(*x, *y)
-        })
+        .map(|m| initial[m.particle as usize] * m.body)
         .collect();
     let g = average_displacement_gradient(&reference, &membrane_points(membrane));
     [g[(0, 0)], g[(0, 1)], g[(1, 0)], g[(1, 1)]]

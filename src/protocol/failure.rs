@@ -76,33 +76,29 @@ pub fn run_trial(
     s.probe = None;
     let mut run = Run::new(&s)?;
     let mut last = LastStage::default();
-    let summary = match run.run_all(&mut last) {
-        Ok(summary) => summary,
+    let (stable, outcome, steps) = match run.run_all(&mut last) {
+        Ok(summary) => (
+            summary.relaxed() && summary.stages.len() == s.stages.len(),
+            last.outcome.take().unwrap_or_else(|| "relaxed".into()),
+            summary.steps,
+        ),
         // A packing that collapses can blow up numerically (energy growth, runaway overlap):
         // that state is not stable, which is what the trial asks.
-        Err(RunError::Dynamics { name, source, .. }) => {
-            return Ok(proto::FailureTrial {
-                p,
-                q,
-                stable: false,
-                outcome: format!("failed in {name}: numerical blow-up: {source}"),
-                state: last.state,
-                steps: run.engine.step_count(),
-                q_lo: -1.0,
-                q_hi: -1.0,
-                ..Default::default()
-            });
-        }
+        Err(RunError::Dynamics { name, source, .. }) => (
+            false,
+            format!("failed in {name}: numerical blow-up: {source}"),
+            run.engine.step_count(),
+        ),
         Err(e) => return Err(e),
     };
-    let stable = summary.relaxed() && summary.stages.len() == s.stages.len();
     Ok(proto::FailureTrial {
         p,
         q,
         stable,
-        outcome: last.outcome.unwrap_or_else(|| "relaxed".into()),
+        outcome,
         state: last.state,
-        steps: summary.steps,
+        steps,
+        // The bracket after this trial is filled in by `bisect`.
         q_lo: -1.0,
         q_hi: -1.0,
         ..Default::default()

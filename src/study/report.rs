@@ -595,37 +595,20 @@ fn figures(
         f8 = f8.with_series(Series::new("Eq. (13)", surface_line(mu, beta), Style::Line));
     }
     out.extend(plot::write(&f8, &dir.join("fig8_failure_surface"))?);
-    let threshold = 1e-9;
-    let zone1 = r
-        .probes
-        .iter()
-        .filter(|p| {
-            p.damage
-                <= r.probes
-                    .iter()
-                    .filter(|x| x.seed == p.seed && x.q_over_p == 0.0)
-                    .map(|x| x.damage)
-                    .next()
-                    .unwrap_or(0.0)
-                    + threshold
-        })
-        .map(|p| (p.p, p.q))
-        .collect();
-    let zone2 = r
-        .probes
-        .iter()
-        .filter(|p| {
-            p.damage
-                > r.probes
-                    .iter()
-                    .filter(|x| x.seed == p.seed && x.q_over_p == 0.0)
-                    .map(|x| x.damage)
-                    .next()
-                    .unwrap_or(0.0)
-                    + threshold
-        })
-        .map(|p| (p.p, p.q))
-        .collect();
+    // Zone I: the contact network as at q = 0 of the same sample (damage unchanged); zone II:
+    // contacts opened since.
+    let isotropic = |p: &ProbeRow| {
+        let at_zero = r
+            .probes
+            .iter()
+            .find(|x| x.seed == p.seed && x.q_over_p == 0.0)
+            .map_or(0.0, |x| x.damage);
+        p.damage <= at_zero + 1e-9
+    };
+    let (zone1, zone2): (Vec<&ProbeRow>, Vec<&ProbeRow>) =
+        r.probes.iter().partition(|p| isotropic(p));
+    let at = |rows: Vec<&ProbeRow>| rows.iter().map(|p| (p.p, p.q)).collect::<Vec<_>>();
+    let (zone1, zone2) = (at(zone1), at(zone2));
     let mut f16 = Chart::new("elastoplastic regimes", "p [MPa]", "q [MPa]")
         .with_series(Series::new(
             "I isotropic (N unchanged)",

@@ -146,3 +146,16 @@ pub fn ok(out: &std::process::Output) -> String {
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
+
+/// A merged study report without what names the study directory (the figures' paths): its
+/// study.json and the three CSV tables.
+pub fn study_report(study: &std::path::Path) -> (serde_json::Value, Vec<String>) {
+    let text = std::fs::read_to_string(study.join("report/study.json")).expect("study.json");
+    let mut json: serde_json::Value = serde_json::from_str(&text).expect("json");
+    json.as_object_mut().expect("object").remove("figures");
+    let tables = ["probes.csv", "failures.csv", "fits.csv"]
+        .iter()
+        .map(|f| std::fs::read_to_string(study.join("report").join(f)).expect("table"))
+        .collect();
+    (json, tables)
+}
