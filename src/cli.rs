@@ -36,6 +36,68 @@ pub enum Command {
     /// Show a recording in the Rerun viewer: polygons, force chains, membrane and loads, plots
     /// of stress, strain, energies, coordination and damage. Needs the `viewer` build feature.
     View(ViewArgs),
+    /// Speed against accuracy: the response envelope at one stress state for each setting of
+    /// the knobs that buy speed (λ, steps per period, integrator, relaxation tolerance, membrane
+    /// interval, probe ramp, hold and magnitude, sample size); a table, a Pareto plot.
+    Tradeoff(TradeoffArgs),
+    /// The paper's criterion for λ automated (Sec. II C): halve λ and refine the steps per
+    /// period until the strain response changes by less than the tolerance; print the fastest
+    /// settings that meet it and write them as a scene fragment.
+    Calibrate(CalibrateArgs),
+    /// The stability matrix: every Table I parameter at its extremes and time steps around
+    /// the stability limit; each case runs to equilibrium or stops with a clear message.
+    Stability(StabilityArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct TradeoffArgs {
+    /// The scene (TOML with [[stages]] and a [probe] table; without [probe] its defaults are
+    /// used).
+    pub scene: PathBuf,
+    /// Directory for the table, the JSON and the Pareto plot (default: the scene's
+    /// output.path with /tradeoff appended, else out/tradeoff).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Only these knobs (comma separated; default: all). Names: lambda, steps, integrator,
+    /// relaxation, membrane, ramp, hold, magnitude, size.
+    #[arg(long, value_delimiter = ',')]
+    pub knobs: Vec<String>,
+    /// Probe directions of every run (default: the scene's [probe] directions).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub directions: Option<u32>,
+}
+
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// The scene (TOML with [[stages]]; with a [probe] table the envelope is part of the
+    /// response compared).
+    pub scene: PathBuf,
+    /// Largest relative change of the strain response that a halving may make.
+    #[arg(long, default_value_t = 0.05)]
+    pub tolerance: f64,
+    /// λ to start from, as a multiple of the scene's λ (each step halves it).
+    #[arg(long, default_value_t = 8.0)]
+    pub start_factor: f64,
+    /// Most halvings of λ (and doublings of the steps per period) to try.
+    #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u32).range(1..=20))]
+    pub max_halvings: u32,
+    /// Where to write the scene fragment with the settings found (default: beside the
+    /// scene's output, calibrated.toml in the output directory, else out/calibrate).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct StabilityArgs {
+    /// Directory for the report and the cases' recordings (default: out/stability).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Only the cases small enough for CI (the ones the test suite runs).
+    #[arg(long)]
+    pub quick: bool,
+    /// Only cases whose name contains this text.
+    #[arg(long)]
+    pub only: Option<String>,
 }
 
 #[derive(Debug, Args)]

@@ -15,7 +15,9 @@ pub mod protocol;
 pub mod record;
 pub mod sample;
 pub mod scene;
+pub mod stability;
 pub mod study;
+pub mod tradeoff;
 pub mod viz;
 
 /// The types most users of the library need.

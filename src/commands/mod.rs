@@ -5,12 +5,15 @@ use std::process::ExitCode;
 use crate::cli::{Cli, Command};
 
 mod analyze;
+mod calibrate;
 mod failure;
 mod info;
 mod probe;
 mod run;
 mod sample;
+mod stability;
 mod study;
+mod tradeoff;
 mod view;
 
 pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -21,5 +24,8 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Analyze(args) => analyze::run(&args, cli.quiet),
         Command::Study(cmd) => study::run(cmd, cli.quiet),
         Command::View(args) => view::run(&args, cli.quiet),
+        Command::Tradeoff(args) => tradeoff::run(&args, cli.quiet),
+        Command::Calibrate(args) => calibrate::run(&args, cli.quiet),
+        Command::Stability(args) => stability::run(&args, cli.quiet),
     }
 }

@@ -1,0 +1,1 @@
+//! Speed against accuracy (issue 8): the tradeoff table and the calibration of λ.
