@@ -34,7 +34,8 @@ pub struct EngineConfig {
     /// the run.
     pub max_overlap_fraction: Real,
     /// The run stops when the energy ledger's residual exceeds this fraction of its scale
-    /// (energy appearing from nowhere: an unstable time step).
+    /// (energy appearing from nowhere: an unstable time step) at
+    /// [`ENERGY_GROWTH_STEPS`] consecutive steps.
     pub max_energy_residual: Real,
 }
 
@@ -54,6 +55,21 @@ impl Default for EngineConfig {
 /// Default steps per characteristic period λ (see `tests/integrator_accuracy.rs` for the
 /// measurement it is chosen from).
 pub const DEFAULT_STEPS_PER_PERIOD: Real = 20.0;
+
+/// Consecutive steps the ledger's residual must exceed its bound before the run is stopped.
+///
+/// An unstable time step makes the energy grow at every step (by a factor ≈ 190 per step at
+/// twice Verlet's limit, ω dt = 4), so waiting a few steps costs nothing. Two things exceed the
+/// bound for a step or two without anything being wrong:
+/// - the ledger's integrals are first order (the rectangle rule with the predicted velocities):
+///   after n steps of a load applied to a packing at rest the residual is 1/n of the energy, so
+///   a stage whose load jumps in one step reads ½ at its second step;
+/// - a contact whose chord is at the floor √a/4 (a needle-shaped sliver between two nearly
+///   coincident edges of the tiling, see geometry/overlap.rs) holds ½δ² = 8a, not the work its
+///   force did; it lasts one step. On the 10 × 10 sample of seed 1 compressed to 0.2 MPa one
+///   such contact of area 2.7e-13 held 2.19e-12 at step 4, when the packing's energy was
+///   2e-15, and the run stopped there before this count existed.
+pub const ENERGY_GROWTH_STEPS: u32 = 4;
 
 /// An estimate of the steps per period λ that keep the stiffest contact resolved: a particle
 /// of mass m between two neighbours on opposite faces (stiffness 2 in units of k_n) oscillates at
@@ -243,6 +259,9 @@ pub struct Engine {
     time: Real,
     initialized: bool,
     timings: StepTimings,
+    /// Consecutive steps the ledger's residual has exceeded its bound. Not part of the snapshot:
+    /// checkpoints are taken at relaxed states, where it is 0.
+    energy_excess_steps: u32,
 }
 
 impl Engine {
@@ -273,6 +292,7 @@ impl Engine {
             time: 0.0,
             initialized: false,
             timings: StepTimings::default(),
+            energy_excess_steps: 0,
             config,
             particles,
         }
@@ -391,6 +411,7 @@ impl Engine {
             })
             .collect();
         self.ledger = snapshot.ledger;
+        self.energy_excess_steps = 0;
         self.neighbours.invalidate();
         Ok(())
     }
@@ -639,7 +660,7 @@ impl Engine {
         Ok(())
     }
 
-    fn check_state(&self) -> Result<(), DynamicsError> {
+    fn check_state(&mut self) -> Result<(), DynamicsError> {
         let p = &self.particles;
         for k in 0..p.len() {
             let bad = if !(p.position[k].x.is_finite() && p.position[k].y.is_finite()) {
@@ -668,6 +689,11 @@ impl Engine {
         // The absolute floor keeps round-off of a packing at rest from counting as growth.
         let floor = 1e-14 * p.len() as Real;
         if l.residual() > self.config.max_energy_residual * scale + floor {
+            self.energy_excess_steps += 1;
+        } else {
+            self.energy_excess_steps = 0;
+        }
+        if self.energy_excess_steps >= ENERGY_GROWTH_STEPS {
             let particle = (0..p.len())
                 .filter(|&k| !p.is_fixed(k))
                 .max_by(|&a, &b| {
