@@ -41,7 +41,6 @@ fn plan(args: &StudyRunArgs) -> anyhow::Result<(PathBuf, Plan)> {
 }
 
 fn merge(dir: &Path, plan: &Plan, quiet: bool) -> anyhow::Result<()> {
-    study::check_recordings(dir, plan)?;
     let r = report::merge(dir, plan)?;
     let md = dir.join("report.md");
     println!(

@@ -85,8 +85,12 @@ fn finite(x: f64) -> f64 {
 }
 
 /// Reads every done task's recording in `dir` and writes `dir/report.md` with its tables
-/// (CSV, JSON) and figures under `dir/report/`.
+/// (CSV, JSON) and figures under `dir/report/`. Refuses a study with a done task whose recording
+/// is missing or damaged ([`super::check_recordings`]).
 pub fn merge(dir: &Path, plan: &Plan) -> Result<StudyReport, StudyError> {
+    // A task marked done whose recording is gone or damaged is refused here, naming the task,
+    // rather than silently left out of the report.
+    super::check_recordings(dir, plan)?;
     let mut probes = Vec::new();
     let mut failures = Vec::new();
     let mut failed_trials: Vec<(f64, f64)> = Vec::new();
