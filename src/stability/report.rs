@@ -15,7 +15,7 @@ pub fn detail(outcome: &Outcome) -> String {
             .iter()
             .map(|c| {
                 format!(
-                    "{}: \\|Love−σ\\|/σ1 {:.1e} (bound {:.1e}), ledger {:+.1e}, unbalanced {:.1e}",
+                    "{}: |Love−σ|/σ1 {:.1e} (bound {:.1e}), ledger {:+.1e}, unbalanced {:.1e}",
                     c.stage, c.love_error, c.love_bound, c.ledger, c.unbalanced
                 )
             })
@@ -50,11 +50,22 @@ pub fn limits_markdown(limits: &[DtLimit]) -> String {
             l.trials.len()
         );
     }
+    if let [gear, verlet] = limits {
+        let _ = writeln!(
+            s,
+            "\nVerlet's limit is ω dt = 2 exactly, so the stiffest mode has k_eff = {:.1} k_n on \
+             m_min; with that mode, Gear5's limit is ω dt = {:.2}.",
+            verlet.k_eff_if_verlet(),
+            2.0 * verlet.stable / gear.stable
+        );
+    }
     for l in limits {
         let _ = writeln!(
             s,
             "\n{} at {:.3} steps per period: {}",
-            l.integrator, l.unstable, l.unstable_message
+            l.integrator,
+            l.unstable,
+            escape(&l.unstable_message)
         );
     }
     s
