@@ -157,13 +157,10 @@ fn the_measured_dt_limits_are_below_the_default_and_gear_needs_more_steps() {
     assert!(gear.stable > verlet.stable, "{gear:?} vs {verlet:?}");
 }
 
-/// Bug: `dynamics::stable_steps_per_period` (2√(2/m_min), documented as "ω dt ≤ ½ keeps both
-/// integrators well inside their stability limits") gives 4.13 steps per period on the 5 × 5
-/// base case, below Gear5's measured limit of 4.73: the stiffest mode has k_eff ≈ 24 (in units
-/// of k_n), not 2. Not changed here because `tradeoff::calibrate::starting_steps` starts from
-/// it; see docs/stability.md.
+/// `dynamics::stable_steps_per_period` is what the engine's error messages recommend and what
+/// `polypack calibrate` starts from: it must be above both measured limits. (It was 2√(2/m_min)
+/// = 4.13 on the 5 × 5 base case, below Gear5's measured 4.73; now (10/3)√(2/m_min) = 6.9.)
 #[test]
-#[ignore = "bug: stable_steps_per_period is below Gear5's measured limit (docs/stability.md)"]
 fn the_engines_recommendation_is_above_the_measured_limits() {
     for l in limits() {
         let recommended = limit::engine_estimate(l.m_min);

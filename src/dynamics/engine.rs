@@ -71,12 +71,19 @@ pub const DEFAULT_STEPS_PER_PERIOD: Real = 20.0;
 ///   2e-15, and the run stopped there before this count existed.
 pub const ENERGY_GROWTH_STEPS: u32 = 4;
 
-/// An estimate of the steps per period λ that keep the stiffest contact resolved: a particle
-/// of mass m between two neighbours on opposite faces (stiffness 2 in units of k_n) oscillates at
-/// ω = √(2/m)/λ, and ω dt ≤ ½ keeps both integrators well inside their stability limits
-/// (2 for Verlet). So steps_per_period ≥ 2√(2/m_min).
+/// An estimate of the steps per period λ that keep the stiffest mode resolved, from the
+/// lightest particle's mass m: a particle between two neighbours on opposite faces (stiffness 2
+/// in units of k_n) oscillates at ω = √(2/m)/λ, and the steps per period are (10/3)√(2/m_min),
+/// i.e. ω dt = 0.3 on that scale.
+///
+/// The packing's stiffest mode is stiffer than that one particle's: the stability matrix
+/// (docs/stability.md, 5 × 5 sample, m_min = 0.468) measured the limits at ω dt = 0.44 for
+/// Gear5 and 0.58 for Verlet on this scale (Verlet's true limit is ω dt = 2, so k_eff ≈ 24 k_n),
+/// i.e. 4.73 and 3.55 steps per period. The estimate, 6.9 there, keeps Gear5 at 0.68 and Verlet
+/// at 0.52 of their limits. It leaves out the dashpots, whose rate ∝ γ/λ also bounds dt for
+/// γ well above Table I's (docs/stability.md).
 pub fn stable_steps_per_period(m_min: Real) -> Real {
-    2.0 * (2.0 / m_min).sqrt()
+    (10.0 / 3.0) * (2.0 / m_min).sqrt()
 }
 
 impl EngineConfig {

@@ -5,7 +5,7 @@
 //! oscillates at ω = √(k/m)/λ per t0; with dt = λ/steps, ω dt = √(k/m)/steps. Verlet is stable
 //! for ω dt < 2, so its limit for the stiffest mode, k_eff over the smallest mass m_min, is
 //! steps_min = √(k_eff/m_min)/2. The engine's estimate (`stable_steps_per_period`) takes
-//! k_eff = 2 (a particle between two neighbours on opposite faces) and asks for ω dt ≤ ½.
+//! k_eff = 2 (a particle between two neighbours on opposite faces) and asks for ω dt ≤ 0.3.
 
 use crate::dynamics::stable_steps_per_period;
 use crate::math::Real;

@@ -31,7 +31,7 @@ pub fn limits_markdown(limits: &[DtLimit]) -> String {
     let mut s = String::new();
     s.push_str(
         "| integrator | steps_min (stable / unstable) | dt limit (t0) | m_min | Verlet estimate \
-         √(2/m_min)/2 | engine's recommendation 2√(2/m_min) | ω dt at the limit (k_eff = 2) | \
+         √(2/m_min)/2 | engine's recommendation (10/3)√(2/m_min) | ω dt at the limit (k_eff = 2) | \
          k_eff if ω dt = 2 | trials |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for l in limits {
