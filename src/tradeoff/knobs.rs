@@ -76,20 +76,28 @@ impl Knob {
         let n = &scene.numerics;
         let probe = scene.probe.unwrap_or_default();
         match self {
-            Knob::Lambda => format!("{:e}", scene.material.lambda),
+            Knob::Lambda => short(scene.material.lambda),
             Knob::Steps => format!("{}", n.steps_per_period),
             Knob::Integrator => n.integrator.name().to_string(),
             Knob::Relaxation => format!(
-                "{:e} / {:e}",
-                n.relaxation.force_tolerance, n.relaxation.kinetic_tolerance
+                "{} / {}",
+                short(n.relaxation.force_tolerance),
+                short(n.relaxation.kinetic_tolerance)
             ),
             Knob::Membrane => format!("{}", n.membrane_interval),
             Knob::Ramp => format!("{}", probe.ramp_time),
             Knob::Hold => format!("{}", probe.hold_time),
-            Knob::Magnitude => format!("{:e}", probe.magnitude),
+            Knob::Magnitude => short(probe.magnitude),
             Knob::Size => format!("{}x{}", scene.sample.nx, scene.sample.ny),
         }
     }
+}
+
+/// `x` in exponent form without the round-off of the multiplications that made it
+/// (1e-1 / 1e-4, not 9.999999999999999e-5).
+fn short(x: Real) -> String {
+    let rounded: Real = format!("{x:.12e}").parse().unwrap_or(x);
+    format!("{rounded:e}")
 }
 
 /// One scene to run: the base with one knob changed (or the reference).
@@ -245,6 +253,13 @@ mod tests {
             last(Knob::Integrator).numerics.integrator,
             IntegratorKind::Gear5
         );
+    }
+
+    #[test]
+    fn values_print_without_the_round_off_of_their_factors() {
+        assert_eq!(short(1e-6 * 10.0 * 10.0), "1e-4");
+        assert_eq!(short(0.01 * 0.1), "1e-3");
+        assert_eq!(short(8e-4), "8e-4");
     }
 
     #[test]
