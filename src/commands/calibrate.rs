@@ -46,11 +46,17 @@ impl CalibrateObserver for Lines {
 fn summary(c: &Calibration) -> String {
     let pct = |x: Option<Real>| x.map_or("failed".into(), |v| format!("{:.2} %", 100.0 * v));
     let mut s = String::from(
-        "| λ | steps per period | change from λ/2 | change from 2× steps |\n|---|---:|---:|---:|\n",
+        "| λ | steps per period | change from λ/2 | change from 2× steps | |\n|---|---:|---:|---:|---|\n",
     );
+    let chosen = c.chosen().map(|r| (r.lambda, r.steps_per_period));
     for r in &c.rounds {
+        let mark = if c.met && chosen == Some((r.lambda, r.steps_per_period)) {
+            "chosen"
+        } else {
+            ""
+        };
         s.push_str(&format!(
-            "| {:e} | {} | {} | {} |\n",
+            "| {:e} | {} | {} | {} | {mark} |\n",
             r.lambda,
             r.steps_per_period,
             pct(r.change_lambda),
