@@ -10,7 +10,9 @@
 //! its change was. Once both are below it, the search goes back toward coarse: the settings
 //! move to half the steps, or to twice λ (not beyond the start), as long as that neighbour
 //! meets the criterion itself. The answer is the cheapest (λ, s) on the path whose halving and
-//! doubling were verified by runs. A run that fails counts as an unbounded change.
+//! doubling were verified by runs. A run that fails counts as an unbounded change. Every
+//! setting rebuilds the membrane as often per contact period as the scene does
+//! ([`with_settings`]).
 
 use serde::Serialize;
 
@@ -58,6 +60,8 @@ pub struct Calibration {
     /// The settings found (the last round's when the criterion was not met).
     pub lambda: Real,
     pub steps_per_period: Real,
+    /// The membrane interval that goes with them ([`with_settings`]).
+    pub membrane_interval: u32,
     /// Whether the last round met the tolerance in both.
     pub met: bool,
     pub rounds: Vec<Round>,
@@ -124,8 +128,10 @@ impl Calibration {
             ));
         }
         text.push_str(&format!(
-            "\n[material]\nlambda = {:e}\n\n[numerics]\nsteps_per_period = {:?}\n",
-            self.lambda, self.steps_per_period
+            "\n[material]\nlambda = {:e}\n\n[numerics]\nsteps_per_period = {:?}\n\
+             # the membrane rebuilt as often per contact period as in the scene\n\
+             membrane_interval = {}\n",
+            self.lambda, self.steps_per_period, self.membrane_interval
         ));
         text
     }
@@ -161,11 +167,16 @@ pub fn starting_steps(scene: &Scene) -> Result<Real, CalibrateError> {
     Ok(stable_steps_per_period(m_min).ceil())
 }
 
-/// The scene with the given λ and steps per period.
+/// The scene with the given λ and steps per period. The membrane is rebuilt as often per
+/// contact period as in `scene` (its `membrane_interval` scaled with the steps, at least 1):
+/// a contour that stays stale for half a period or more can feed a vibration at a corner of a
+/// large sample (docs/tradeoff.md), so coarser steps must not stretch it.
 pub fn with_settings(scene: &Scene, lambda: Real, steps: Real) -> Scene {
     let mut s = scene.clone();
     s.material.lambda = lambda;
     s.numerics.steps_per_period = steps;
+    let per_step = Real::from(scene.numerics.membrane_interval) / scene.numerics.steps_per_period;
+    s.numerics.membrane_interval = ((per_step * steps).round() as u32).max(1);
     s
 }
 
@@ -332,6 +343,9 @@ pub fn calibrate_with(
         tolerance: options.tolerance,
         lambda,
         steps_per_period: steps,
+        membrane_interval: with_settings(scene, lambda, steps)
+            .numerics
+            .membrane_interval,
         met,
         rounds,
         attempts,
