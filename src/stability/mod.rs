@@ -1,4 +1,5 @@
-//! The stability matrix (issue 8): Table I parameters at their extremes and time steps around the stability limit.
+//! The stability matrix (issue 8): Table I parameters at their extremes and time steps around
+//! the stability limit.
 //!
 //! Each case ([`cases`]) is a short stress-controlled biaxial run (isotropic compression, then
 //! axial loading) with one parameter at an extreme. [`run::run_case`] runs it into a recording
