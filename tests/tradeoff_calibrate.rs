@@ -103,6 +103,8 @@ fn tradeoff_table_is_consistent_and_physical() {
         "tradeoff.json",
         "pareto.svg",
         "pareto.png",
+        "pareto-steps.svg",
+        "pareto-steps.png",
     ] {
         let p = dir.join("t").join(f);
         assert!(
@@ -160,6 +162,31 @@ fn tradeoff_table_is_consistent_and_physical() {
         .min_by(|a, b| num(a, "wall_s").total_cmp(&num(b, "wall_s")))
         .unwrap();
     assert_eq!(fastest["pareto"], "true", "{fastest:?}");
+    // And the cheapest in particle-steps is on the front of particle-steps against error; no
+    // row on that front is beaten in both by another row.
+    let compared: Vec<&HashMap<String, String>> = rows
+        .iter()
+        .filter(|r| r["against"] == "reference" && num(r, "err_envelope") > 0.0)
+        .collect();
+    // The plotted error is the larger of the envelope and strain errors.
+    let err = |r: &HashMap<String, String>| num(r, "err_envelope").max(num(r, "err_strain"));
+    let cheapest = compared
+        .iter()
+        .min_by(|a, b| {
+            steps(a)
+                .total_cmp(&steps(b))
+                .then(err(a).total_cmp(&err(b)))
+        })
+        .unwrap();
+    assert_eq!(cheapest["pareto_steps"], "true", "{cheapest:?}");
+    for a in compared.iter().filter(|r| r["pareto_steps"] == "true") {
+        for b in &compared {
+            let beaten = steps(b) <= steps(a)
+                && err(b) <= err(a)
+                && (steps(b), err(b)) != (steps(a), err(a));
+            assert!(!beaten, "{a:?} is on the front but {b:?} beats it");
+        }
+    }
 
     let bad = polypack(&["tradeoff", "small.toml", "--knobs", "speed"], dir);
     assert!(!bad.status.success());

@@ -7,13 +7,38 @@ use crate::analysis::plot::{self, Chart, PlotError, Series, Style};
 
 use super::{Against, Row};
 
-/// (wall seconds, error) of a row that has both, with a positive error (the reference's own
-/// row, error 0, is left out: it has no place on a log scale and is the front's end anyway).
-pub fn point(row: &Row) -> Option<(f64, f64)> {
+/// What a run's cost is measured in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Cost {
+    /// Wall time (s): what the user waits, but noisy on a shared machine.
+    Wall,
+    /// Time steps times particles: the work, independent of the machine's load.
+    ParticleSteps,
+}
+
+impl Cost {
+    fn of(&self, row: &Row) -> Option<f64> {
+        match self {
+            Cost::Wall => row.wall_seconds(),
+            Cost::ParticleSteps => row.trial.as_ref().ok().map(|t| t.particle_steps as f64),
+        }
+    }
+
+    fn label(&self) -> &'static str {
+        match self {
+            Cost::Wall => "log10 wall time (s)",
+            Cost::ParticleSteps => "log10 particle-steps",
+        }
+    }
+}
+
+/// (cost, error) of a row that has both, with a positive error (the reference's own row,
+/// error 0, is left out: it has no place on a log scale and is the front's end anyway).
+pub fn point(row: &Row, cost: Cost) -> Option<(f64, f64)> {
     if row.against != Against::Reference {
         return None;
     }
-    let t = row.wall_seconds()?;
+    let t = cost.of(row)?;
     let e = row.errors.response()?;
     (e > 0.0 && t > 0.0).then_some((t, e))
 }
@@ -39,12 +64,13 @@ pub fn front(points: &[(f64, f64)]) -> Vec<usize> {
     out
 }
 
-/// Writes `<stem>.svg` and `.png`: log10 of the wall time against log10 of the response error,
+/// Writes `<stem>.svg` and `.png`: log10 of the cost against log10 of the response error,
 /// one point series per knob, the base marked, the front as a line.
-pub fn write_plot(rows: &[Row], stem: &Path) -> Result<[PathBuf; 2], PlotError> {
+pub fn write_plot(rows: &[Row], cost: Cost, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
+    let point = |r: &Row| point(r, cost);
     let mut chart = Chart::new(
         "Speed against accuracy (error against the reference run)",
-        "log10 wall time (s)",
+        cost.label(),
         "log10 strain-response error",
     );
     let log = |(t, e): (f64, f64)| (t.log10(), e.log10());

@@ -5,14 +5,16 @@ use std::path::{Path, PathBuf};
 
 use crate::math::Real;
 
-use super::{Against, Row, Tradeoff, pareto};
+use super::pareto::{self, Cost};
+use super::{Against, Row, Tradeoff};
 
-/// Whether each row is on the Pareto front (by [`pareto::point`] and [`pareto::front`]).
-pub fn on_front(rows: &[Row]) -> Vec<bool> {
+/// Whether each row is on the Pareto front of `cost` against error (by [`pareto::point`] and
+/// [`pareto::front`]).
+pub fn on_front(rows: &[Row], cost: Cost) -> Vec<bool> {
     let indexed: Vec<(usize, (f64, f64))> = rows
         .iter()
         .enumerate()
-        .filter_map(|(k, r)| pareto::point(r).map(|p| (k, p)))
+        .filter_map(|(k, r)| pareto::point(r, cost).map(|p| (k, p)))
         .collect();
     let pts: Vec<(f64, f64)> = indexed.iter().map(|&(_, p)| p).collect();
     let mut out = vec![false; rows.len()];
@@ -44,13 +46,14 @@ fn field(s: &str) -> String {
 
 /// The table as CSV, one row per setting; E and h in MPa (`k_n` in MPa), angles in degrees.
 pub fn csv(t: &Tradeoff, k_n: Real) -> String {
-    let front = on_front(&t.rows);
+    let front = on_front(&t.rows, Cost::Wall);
+    let front_steps = on_front(&t.rows, Cost::ParticleSteps);
     let mut out = String::from(
         "knob,setting,value,is_base,against,outcome,wall_s,steps,particle_steps,love_residual,\
          err_envelope,err_strain,err_E,err_nu,err_alpha,err_phi_deg,err_psi_deg,err_h,\
-         E_MPa,nu,alpha,phi_deg,psi_deg,h_MPa,pareto\n",
+         E_MPa,nu,alpha,phi_deg,psi_deg,h_MPa,pareto,pareto_steps\n",
     );
-    for (r, &f) in t.rows.iter().zip(&front) {
+    for ((r, &f), &fs) in t.rows.iter().zip(&front).zip(&front_steps) {
         let tr = r.trial.as_ref().ok();
         let el = tr
             .and_then(|t| t.analysis.as_ref())
@@ -91,6 +94,7 @@ pub fn csv(t: &Tradeoff, k_n: Real) -> String {
             opt(pl.map(|p| p.psi.to_degrees())),
             opt(pl.map(|p| p.h * k_n)),
             f.to_string(),
+            fs.to_string(),
         ];
         let line: Vec<String> = cells.iter().map(|c| field(c)).collect();
         out.push_str(&line.join(","));
@@ -109,7 +113,7 @@ fn deg(x: Option<Real>) -> String {
 
 /// The table as Markdown (the columns a reader compares; the CSV has them all).
 pub fn markdown(t: &Tradeoff) -> String {
-    let front = on_front(&t.rows);
+    let front = on_front(&t.rows, Cost::Wall);
     let mut out = String::from(
         "| knob | setting | value | wall (s) | particle-steps | envelope | strain | E | ν | α | \
          φ | ψ | h | Love residual | Pareto | outcome |\n\
@@ -150,8 +154,9 @@ pub fn markdown(t: &Tradeoff) -> String {
     out
 }
 
-/// Writes `tradeoff.csv`, `tradeoff.md`, `tradeoff.json` and the Pareto plot
-/// (`pareto.svg`, `pareto.png`) into `dir`; returns the paths.
+/// Writes `tradeoff.csv`, `tradeoff.md`, `tradeoff.json` and the Pareto plots (`pareto.svg`,
+/// `.png` against wall time; `pareto-steps.svg`, `.png` against particle-steps) into `dir`;
+/// returns the paths.
 pub fn write(t: &Tradeoff, k_n: Real, dir: &Path) -> std::io::Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir)?;
     let mut written = Vec::new();
@@ -175,7 +180,13 @@ pub fn write(t: &Tradeoff, k_n: Real, dir: &Path) -> std::io::Result<Vec<PathBuf
     put("tradeoff.md", md)?;
     let json = serde_json::to_string_pretty(t).map_err(std::io::Error::other)?;
     put("tradeoff.json", json)?;
-    let plots = pareto::write_plot(&t.rows, &dir.join("pareto")).map_err(std::io::Error::other)?;
-    written.extend(plots);
+    for (cost, name) in [
+        (Cost::Wall, "pareto"),
+        (Cost::ParticleSteps, "pareto-steps"),
+    ] {
+        let plots =
+            pareto::write_plot(&t.rows, cost, &dir.join(name)).map_err(std::io::Error::other)?;
+        written.extend(plots);
+    }
     Ok(written)
 }
