@@ -2,7 +2,6 @@
 //! halving (and doubling) changes the strain response by less than the tolerance, printed and
 //! written as a scene fragment.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -68,13 +67,10 @@ fn summary(c: &Calibration) -> String {
 
 pub fn run(args: &CalibrateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     let scene = Scene::from_path(&args.scene)?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        scene
-            .output
-            .path
-            .as_ref()
-            .map_or(PathBuf::from("out/calibrate"), |p| p.join("calibrate"))
-    });
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| super::default_out(&scene, "calibrate"));
     let options = Options {
         tolerance: args.tolerance,
         start_factor: args.start_factor,

@@ -16,6 +16,15 @@ mod study;
 mod tradeoff;
 mod view;
 
+/// Where a command writes when no --out is given: `<scene output.path>/<name>`, else `out/<name>`.
+fn default_out(scene: &polypack::scene::Scene, name: &str) -> std::path::PathBuf {
+    scene
+        .output
+        .path
+        .as_ref()
+        .map_or_else(|| std::path::Path::new("out").join(name), |p| p.join(name))
+}
+
 pub fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Sample(args) => sample::run(&args, cli.quiet),

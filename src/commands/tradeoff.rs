@@ -1,7 +1,6 @@
 //! `polypack tradeoff SCENE.toml`: the response envelope at the scene's stress state for each
 //! setting of the knobs that buy speed; the table, the JSON and the Pareto plot on disk.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -71,13 +70,10 @@ pub fn run(args: &TradeoffArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     if let Some(n) = args.directions {
         scene.probe.get_or_insert_with(Default::default).directions = n;
     }
-    let out = args.out.clone().unwrap_or_else(|| {
-        scene
-            .output
-            .path
-            .as_ref()
-            .map_or(PathBuf::from("out/tradeoff"), |p| p.join("tradeoff"))
-    });
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| super::default_out(&scene, "tradeoff"));
     let mut lines = Lines {
         quiet,
         started: Instant::now(),

@@ -621,11 +621,7 @@ impl Engine {
     /// Suggested steps per period after a failure: the larger of twice the current value and
     /// [`stable_steps_per_period`] for the lightest particle.
     fn suggest(&self) -> Real {
-        let p = &self.particles;
-        let m_min = (0..p.len())
-            .filter(|&k| !p.is_fixed(k))
-            .map(|k| p.mass[k])
-            .fold(Real::INFINITY, Real::min);
+        let m_min = self.particles.smallest_mass();
         let estimate = if m_min.is_finite() {
             stable_steps_per_period(m_min)
         } else {

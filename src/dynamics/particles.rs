@@ -53,6 +53,15 @@ impl Particles {
         p
     }
 
+    /// The smallest mass of a free particle (infinite when none is free): what limits the
+    /// stable time step ([`super::stable_steps_per_period`]).
+    pub fn smallest_mass(&self) -> Real {
+        (0..self.len())
+            .filter(|&k| !self.is_fixed(k))
+            .map(|k| self.mass[k])
+            .fold(Real::INFINITY, Real::min)
+    }
+
     /// Adds a free particle at rest and returns its index.
     pub fn push(&mut self, shape: ConvexPolygon, position: Point, angle: Real) -> usize {
         let (m, j) = (shape.mass(), shape.inertia());

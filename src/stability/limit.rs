@@ -7,7 +7,7 @@
 //! steps_min = √(k_eff/m_min)/2. The engine's estimate (`stable_steps_per_period`) takes
 //! k_eff = 2 (a particle between two neighbours on opposite faces) and asks for ω dt ≤ 0.3.
 
-use crate::dynamics::stable_steps_per_period;
+use crate::dynamics::{Particles, stable_steps_per_period};
 use crate::math::Real;
 use crate::protocol::execute::{Options, execute};
 use crate::sample::Sample;
@@ -78,11 +78,7 @@ pub fn engine_estimate(m_min: Real) -> Real {
 pub fn smallest_mass(spec: &Spec) -> Result<Real, String> {
     let scene = Scene::from_toml_str(&spec.toml(), "<stability>").map_err(|e| e.to_string())?;
     let sample = Sample::generate(&scene.sample).map_err(|e| e.to_string())?;
-    Ok(sample
-        .polygons
-        .iter()
-        .map(|c| c.mass())
-        .fold(Real::INFINITY, Real::min))
+    Ok(Particles::from_sample(&sample).smallest_mass())
 }
 
 /// Whether the trial at `steps_per_period` runs without an engine error; the error chain if not.

@@ -162,8 +162,7 @@ impl CalibrateObserver for () {}
 /// the scene's sample ([`stable_steps_per_period`]), rounded up.
 pub fn starting_steps(scene: &Scene) -> Result<Real, CalibrateError> {
     let sample = Sample::generate(&scene.sample)?;
-    let p = Particles::from_sample(&sample);
-    let m_min = p.mass.iter().copied().fold(Real::INFINITY, Real::min);
+    let m_min = Particles::from_sample(&sample).smallest_mass();
     Ok(stable_steps_per_period(m_min).ceil())
 }
 
