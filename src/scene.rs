@@ -32,7 +32,7 @@
 //! steps_per_period = 20.0     # dt = λ / steps_per_period        (> 0)
 //! skin = 0.05                 # neighbour-list margin, units of ℓ0 (> 0)
 //! max_overlap_fraction = 0.1  # overlap area / smaller polygon area that stops a run (0 < f ≤ 1)
-//! membrane_interval = 10      # steps between membrane rebuilds  (≥ 1)
+//! membrane_interval = 200     # steps between membrane rebuilds  (≥ 1)
 //!
 //! [numerics.relaxation]       # when "the sample is allowed to relax" has finished
 //! force_tolerance = 1e-2      # largest unbalanced force / mean contact force (> 0)
@@ -218,7 +218,7 @@ impl Default for Numerics {
             steps_per_period: engine.steps_per_period,
             skin: engine.skin,
             max_overlap_fraction: engine.max_overlap_fraction,
-            membrane_interval: 10,
+            membrane_interval: 200,
             relaxation: Relaxation::default(),
         }
     }

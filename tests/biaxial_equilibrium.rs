@@ -25,8 +25,13 @@ const ISOTROPIC_1MPA: &str = "[[stages]]\nkind = \"isotropic\"\npressure = 1.0\n
 /// The path of Sec. III B to p = 1 MPa, q = 0.5 p: isotropic to p − q, axial to p + q.
 const Q_HALF_P: &str = "[[stages]]\nkind = \"isotropic\"\npressure = 0.5\n[[stages]]\nkind = \"axial\"\nsigma1 = 1.5\n";
 
-/// The membrane's loads of the last step sum to zero force and zero torque: a closed contour
-/// under a constant symmetric stress (∮ Σ n ds = 0, ∮ r × Σ n ds = 0).
+/// The membrane's loads of the last step sum to zero force, and to zero torque up to what the
+/// deviatoric part's reference shape allows: a closed contour under a constant symmetric stress
+/// has ∮ Σ n ds = 0 and ∮ r × Σ n ds = 0. The pressure part acts on the current shape, so its
+/// resultant and moment vanish exactly; the deviatoric part (q = (σ1 − σ3)/2) is the traction of
+/// the reference shape the membrane was built on, whose resultant vanishes exactly and whose
+/// moment about the origin is Σ r × f with r the current points, so it is at most
+/// max |r − r_ref| · Σ|f_dev| (it would vanish with r = r_ref).
 fn assert_loads_balance(run: &Run<'_>) {
     let loads = run.engine.point_loads();
     assert!(!loads.is_empty());
@@ -37,13 +42,27 @@ fn assert_loads_balance(run: &Run<'_>) {
         .iter()
         .map(|l| l.point.coords.norm() * l.force.norm())
         .sum();
+    let (now, reference) = (run.loading.points(), run.loading.reference_points());
+    assert_eq!(now.len(), reference.len());
+    let drift = now
+        .iter()
+        .zip(reference)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, Real::max);
+    let q = 0.5 * (run.loading.s1 - run.loading.s3).abs();
+    let p = 0.5 * (run.loading.s1 + run.loading.s3);
+    let deviatoric_scale = scale * q / p.max(q);
     eprintln!(
-        "membrane loads: |Σ f| = {:.2e} of Σ|f|, |Σ r × f| = {:.2e} of Σ|r||f|",
+        "membrane loads: |Σ f| = {:.2e} of Σ|f|, |Σ r × f| = {:.2e} of Σ|r||f|; membrane \
+         points moved {drift:.2e} since the build",
         total.norm() / scale,
         torque.abs() / torque_scale
     );
     assert!(total.norm() < 1e-12 * scale, "net force {total}");
-    assert!(torque.abs() < 1e-12 * torque_scale, "net torque {torque}");
+    assert!(
+        torque.abs() < 1e-12 * torque_scale + drift * deviatoric_scale,
+        "net torque {torque}"
+    );
 }
 
 /// Love–Weber stress within 1 % of the applied stress in both components.

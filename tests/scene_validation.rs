@@ -185,7 +185,8 @@ fn defaults_are_table_one() {
     assert_eq!(n.steps_per_period, DEFAULT_STEPS_PER_PERIOD);
     assert_eq!(n.skin, 0.05);
     assert_eq!(n.max_overlap_fraction, 0.1);
-    assert_eq!(n.membrane_interval, 10);
+    // 10 contact periods at the default steps per period: see src/protocol/loading.rs.
+    assert_eq!(n.membrane_interval, 200);
     assert_eq!(
         n.relaxation,
         Relaxation {

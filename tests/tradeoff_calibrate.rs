@@ -274,10 +274,17 @@ fn calibrated_settings_change_by_less_than_the_tolerance_when_refined() {
     let scene = polypack::scene::Scene::from_toml_str(&whole, "scene.toml").unwrap();
     assert_eq!(scene.material.lambda, lambda);
     assert_eq!(scene.numerics.steps_per_period, steps);
-    // The membrane is rebuilt as often per contact period as in the scene (10 steps at 20).
+    // The membrane is rebuilt as often per contact period as in the scene (the default interval
+    // at the default steps per period).
     let interval = value("membrane_interval");
     assert_eq!(f64::from(scene.numerics.membrane_interval), interval);
-    assert_eq!(interval, (10.0 * steps / 20.0_f64).round().max(1.0));
+    let default = polypack::scene::Numerics::default();
+    assert_eq!(
+        interval,
+        (f64::from(default.membrane_interval) * steps / default.steps_per_period)
+            .round()
+            .max(1.0)
+    );
 
     // Run the calibrated settings, λ/2 and twice the steps per period, each into a recording.
     let variants = [

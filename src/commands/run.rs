@@ -341,7 +341,9 @@ pub fn summary_table(scene: &Scene, s: &RunSummary) -> String {
         let _ = writeln!(
             t,
             "energy ledger (units k_n ℓ0²): external work {:.4e}, elastic {:.4e}, kinetic {:.2e}, \
-             dissipated {:.4e} (viscous {:.4e}, sliding {:.4e}); residual {:.3e} = {:.2} % of the work",
+             dissipated {:.4e} (viscous {:.4e}, sliding {:.4e}); residual {:.3e} = {:.2} % of the work; \
+             with the work done against the normal springs ({:.4e}) instead of their ½δ² \
+             ({:.4e}): {:.2} %",
             l.external_work,
             l.elastic(),
             l.kinetic(),
@@ -349,7 +351,10 @@ pub fn summary_table(scene: &Scene, s: &RunSummary) -> String {
             l.dissipated_viscous,
             l.dissipated_sliding,
             l.residual(),
-            100.0 * l.residual() / l.external_work.abs().max(1e-300)
+            100.0 * l.residual() / l.external_work.abs().max(1e-300),
+            l.elastic_normal_work,
+            l.elastic_normal,
+            100.0 * l.work_residual() / l.external_work.abs().max(1e-300)
         );
     }
     let _ = writeln!(

@@ -81,6 +81,8 @@ pub struct ContactForce {
     pub sliding: bool,
     /// Power dissipated by the dashpots, λγ m* (v_n² + ζ v_t²) ≥ 0.
     pub viscous_power: Real,
+    /// Power put into the elastic normal force, δ v_n (v_n > 0 approach).
+    pub elastic_power: Real,
     /// Energy dissipated by sliding during this step, μδ·(slip beyond the cap) ≥ 0.
     pub sliding_loss: Real,
     /// Energy stored in the two springs after this step, ½δ² + ½ζξ².
@@ -139,6 +141,7 @@ pub fn contact_force(
             tangential,
             sliding,
             viscous_power: damping * (v_n * v_n + p.zeta * v_t * v_t),
+            elastic_power: delta * v_n,
             sliding_loss,
             elastic_energy: 0.5 * delta * delta + 0.5 * p.zeta * xi * xi,
             torque_i,

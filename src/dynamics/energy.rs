@@ -5,7 +5,12 @@
 //! tangential one. The overlap law is not the gradient of a potential (δ = a/|S| and n̂ both
 //! change with the configuration), so ½δ² is the energy a linear spring with the same force
 //! would hold, and the ledger does not close exactly: [`EnergyLedger::residual`] says by how
-//! much.
+//! much. The ledger also keeps the work actually done against the elastic normal forces,
+//! ∫ δ v_n dt ([`EnergyLedger::elastic_normal_work`]): ½δ² is that work for two flat faces
+//! pressed together (δ is the depth), but half of it for a vertex pressed into a face (δ is half
+//! the depth, the work δ²), so the difference is where the ledger's residual goes on a packing
+//! (3.2 % of the elastic energy of the bundled biaxial scene, docs/membrane.md);
+//! [`EnergyLedger::work_residual`] closes the books with it.
 
 use crate::math::Real;
 
@@ -26,6 +31,9 @@ pub struct EnergyLedger {
     pub dissipated_sliding: Real,
     /// Work of the external (membrane) forces, since the start.
     pub external_work: Real,
+    /// Work done against the elastic normal forces δ n̂ of the contacts since the start,
+    /// ∫ Σ_c δ v_n dt (v_n > 0 approach): what they hold, if they held what was put in.
+    pub elastic_normal_work: Real,
     /// Kinetic plus elastic energy when the ledger started.
     pub initial: Real,
 }
@@ -55,6 +63,16 @@ impl EnergyLedger {
     /// Zero for an exact integration of a potential force law.
     pub fn residual(&self) -> Real {
         self.mechanical() - self.initial + self.dissipated() - self.external_work
+    }
+
+    /// The residual with the normal springs holding the work done against them
+    /// ([`elastic_normal_work`](Self::elastic_normal_work)) instead of ½δ², and with the energy
+    /// at the start: what is left is the integration's error and the work of the tangential
+    /// springs' rotation with the contact frame.
+    pub fn work_residual(&self) -> Real {
+        self.kinetic() + self.elastic_normal_work + self.elastic_tangential - self.initial
+            + self.dissipated()
+            - self.external_work
     }
 
     /// The scale against which the residual is judged: the largest of the energies involved.

@@ -435,6 +435,8 @@ impl Engine {
             self.integrator.set_acceleration(&self.acc, &self.alpha);
             self.update_ledger_state();
             self.ledger.initial = self.ledger.mechanical();
+            // The normal springs hold their ½δ² at the start, whatever work made them.
+            self.ledger.elastic_normal_work = self.ledger.elastic_normal;
             self.initialized = true;
         }
         let dt = self.dt();
@@ -535,6 +537,7 @@ impl Engine {
         let mut elastic_t = 0.0;
         let mut viscous = 0.0;
         let mut sliding = 0.0;
+        let mut elastic_power = 0.0;
         for c in &self.contacts {
             let (i, j) = (c.i as usize, c.j as usize);
             self.force[i] -= c.force.force;
@@ -544,6 +547,7 @@ impl Engine {
             elastic_n += 0.5 * c.force.fn_elastic * c.force.fn_elastic;
             elastic_t += c.force.elastic_energy - 0.5 * c.force.fn_elastic * c.force.fn_elastic;
             viscous += c.force.viscous_power;
+            elastic_power += c.force.elastic_power;
             sliding += c.force.sliding_loss;
         }
         self.check_overlaps()?;
@@ -598,6 +602,7 @@ impl Engine {
         self.ledger.elastic_tangential = elastic_t;
         self.ledger.dissipated_viscous += viscous * dt;
         self.ledger.dissipated_sliding += sliding;
+        self.ledger.elastic_normal_work += elastic_power * dt;
         self.ledger.external_work += external_power * dt;
         Ok(())
     }

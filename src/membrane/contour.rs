@@ -60,6 +60,13 @@ pub const RELATIVE_TOLERANCE: Real = 1e-10;
 /// point snaps to a polygon vertex.
 const MERGE_RADIUS: Real = 4.0;
 
+/// The largest gap, in units of the mean polygon size (bounding-box diagonal), across which the
+/// membrane still wraps a particle that has lost its contacts with the packing
+/// ([`Contour::walk_wrapping`]): farther than that, the particle has left the packing. Half a
+/// polygon: the membrane pushes a particle whose contacts open back at once, so the gaps it
+/// bridges in a run are a small fraction of this (0.03 ℓ0 at most over seeds 1–10 at q = 0.5 p).
+pub const MAX_WRAPPED_GAP: Real = 0.5;
+
 /// Length, in units of the tolerance, of the neighbour's boundary that must stay on the outer side
 /// of the current edge for a touch to count as an entry.
 const PROBE_LENGTH: Real = 8.0;
@@ -72,6 +79,10 @@ pub enum PointKind {
     /// The point where the walk leaves polygon `other` for [`ContourPoint::particle`] (q, r in
     /// Fig. 2). For a polygon touching another at a vertex this is that vertex.
     Crossing { other: u32 },
+    /// From this point the contour crosses a gap, off every polygon, to the next point, which
+    /// belongs to particle `to`: the bridge to (or back from) a particle that has lost its
+    /// contacts with the packing and is wrapped by the membrane (see [`Contour::walk`]).
+    Gap { to: u32 },
 }
 
 /// One point of the boundary contour b_1, b_2, ….
@@ -96,30 +107,81 @@ pub struct ContourPoint {
 pub struct Contour {
     points: Vec<ContourPoint>,
     detached: Vec<u32>,
+    wrapped: Vec<u32>,
+    enclosed: Vec<u32>,
     tolerance: Real,
 }
 
 impl Contour {
-    /// Walks the boundary contour (Fig. 2). Arguments as in
+    /// Walks the boundary contour (Fig. 2) of the main cluster. Arguments as in
     /// [`Membrane::build`](super::Membrane::build); see the module documentation for the method.
+    /// Every particle outside the main cluster is [`detached`](Self::detached).
     pub fn walk(
         vertices: &[Point],
         offsets: &[usize],
         world_from_body: &[Isometry],
         pairs: &[(u32, u32)],
     ) -> Result<Contour, MembraneError> {
+        Self::walk_with(vertices, offsets, world_from_body, pairs, None)
+    }
+
+    /// As [`walk`](Self::walk), and then wraps the particles that have lost their contacts with
+    /// the main cluster but lie outside it within `max_gap` of it (in units of the mean polygon
+    /// size, the bounding-box diagonal; [`MAX_WRAPPED_GAP`] for the membrane), as a membrane
+    /// stretched around the whole sample would: each such fragment is spliced into the contour
+    /// across [`PointKind::Gap`] bridges from the nearest point of the contour, over its far
+    /// side ([`wrapped`](Self::wrapped)). Fragments inside the outline are rattlers in a pore
+    /// ([`enclosed`](Self::enclosed)); only those farther than `max_gap` are
+    /// [`detached`](Self::detached).
+    ///
+    /// This reads Sec. II B's membrane, which "surrounds the sample", over the walk of Fig. 2,
+    /// which "only makes use of the contact points": with the walk alone, a particle whose
+    /// contacts open for a moment drops out of the membrane, gets no load and drifts away.
+    pub fn walk_wrapping(
+        vertices: &[Point],
+        offsets: &[usize],
+        world_from_body: &[Isometry],
+        pairs: &[(u32, u32)],
+        max_gap: Real,
+    ) -> Result<Contour, MembraneError> {
+        Self::walk_with(vertices, offsets, world_from_body, pairs, Some(max_gap))
+    }
+
+    fn walk_with(
+        vertices: &[Point],
+        offsets: &[usize],
+        world_from_body: &[Isometry],
+        pairs: &[(u32, u32)],
+        max_gap: Option<Real>,
+    ) -> Result<Contour, MembraneError> {
         let polys = Polygons::new(vertices, offsets, world_from_body.len())?;
         let tol = RELATIVE_TOLERANCE * polys.mean_size();
         let touching = touching_pairs(&polys, pairs, tol)?;
-        let (cluster, detached) = main_cluster(polys.len(), &touching);
+        let (cluster, outside) = main_cluster(polys.len(), &touching);
         let neighbours = Adjacency::new(polys.len(), &touching);
         let mut points = walk(&polys, &neighbours, &cluster, tol)?;
+        let wrap = match max_gap {
+            Some(max_gap) if !outside.is_empty() => wrap_fragments(
+                &polys,
+                &neighbours,
+                &touching,
+                tol,
+                max_gap * polys.mean_size(),
+                &mut points,
+            )?,
+            _ => Wrapped {
+                detached: outside,
+                ..Wrapped::default()
+            },
+        };
         for c in &mut points {
             c.body = world_from_body[c.particle as usize].inverse_transform_point(&c.pos);
         }
         Ok(Contour {
             points,
-            detached,
+            detached: wrap.detached,
+            wrapped: wrap.wrapped,
+            enclosed: wrap.enclosed,
             tolerance: tol,
         })
     }
@@ -140,9 +202,25 @@ impl Contour {
         self.points.is_empty()
     }
 
-    /// Particles not connected to the main cluster (ascending): ignored by the walk.
+    /// Particles off the contour that are not in contact with the main cluster (ascending): all of
+    /// them for [`walk`](Self::walk); for [`walk_wrapping`](Self::walk_wrapping) those farther
+    /// than its `max_gap` from the cluster, which have left the packing.
     pub fn detached(&self) -> &[u32] {
         &self.detached
+    }
+
+    /// Particles without contact with the main cluster that the contour wraps (ascending, only
+    /// from [`walk_wrapping`](Self::walk_wrapping)): they lie outside it within its `max_gap`,
+    /// and the contour goes round them across [`PointKind::Gap`] bridges.
+    pub fn wrapped(&self) -> &[u32] {
+        &self.wrapped
+    }
+
+    /// Particles without contact with the main cluster that lie inside its outline (ascending,
+    /// only from [`walk_wrapping`](Self::walk_wrapping)): rattlers in a pore of the packing,
+    /// which the membrane cannot touch.
+    pub fn enclosed(&self) -> &[u32] {
+        &self.enclosed
     }
 
     /// The length tolerance the walk used (see the module documentation).
@@ -285,6 +363,26 @@ fn separated_by_edge_of(a: &[Point], b: &[Point], tol: Real) -> bool {
 /// The particles of the largest connected cluster (ties: the one holding the smallest id) as a
 /// membership mask, and the other particles, ascending.
 fn main_cluster(n: usize, touching: &[(u32, u32)]) -> (Vec<bool>, Vec<u32>) {
+    let roots = components(n, touching);
+    let mut size = vec![0usize; n];
+    for &r in &roots {
+        size[r as usize] += 1;
+    }
+    // Roots are the smallest id of their cluster, so the first maximum is the tie-break.
+    let mut best = 0;
+    for r in 0..n {
+        if size[r] > size[best] {
+            best = r;
+        }
+    }
+    let member: Vec<bool> = roots.iter().map(|&r| r as usize == best).collect();
+    let detached = (0..n as u32).filter(|&k| !member[k as usize]).collect();
+    (member, detached)
+}
+
+/// The connected components of the touching relation: for each particle the smallest id in its
+/// component.
+fn components(n: usize, touching: &[(u32, u32)]) -> Vec<u32> {
     let mut parent: Vec<u32> = (0..n as u32).collect();
     fn root(parent: &mut [u32], mut k: u32) -> u32 {
         while parent[k as usize] != k {
@@ -301,21 +399,207 @@ fn main_cluster(n: usize, touching: &[(u32, u32)]) -> (Vec<bool>, Vec<u32>) {
             parent[hi as usize] = lo;
         }
     }
-    let mut size = vec![0usize; n];
-    let roots: Vec<u32> = (0..n as u32).map(|k| root(&mut parent, k)).collect();
-    for &r in &roots {
-        size[r as usize] += 1;
-    }
-    // Roots are the smallest id of their cluster, so the first maximum is the tie-break.
-    let mut best = 0;
-    for r in 0..n {
-        if size[r] > size[best] {
-            best = r;
+    (0..n as u32).map(|k| root(&mut parent, k)).collect()
+}
+
+/// The particles outside the main cluster, sorted into what [`wrap_fragments`] did with them.
+#[derive(Default)]
+struct Wrapped {
+    wrapped: Vec<u32>,
+    enclosed: Vec<u32>,
+    detached: Vec<u32>,
+}
+
+/// Splices into the main cluster's contour `points` every fragment (a connected component
+/// outside the main cluster) that lies outside the contour's outline within `max_gap` of it, as
+/// a membrane stretched around the whole sample would wrap it (Sec. II B: the membrane
+/// "surrounds the sample"; the walk of Fig. 2 follows contact points only, so without this a
+/// particle whose contacts open drops out of the membrane, gets no load and drifts away).
+///
+/// Nearest fragment first (the outline grows with each one spliced): its own contour is walked,
+/// and inserted at the point of the current contour nearest to it as a detour — the attach point
+/// on the contour, a [`PointKind::Gap`] bridge to the fragment's nearest contour point, round the
+/// fragment counter-clockwise back to that point, a bridge back to the attach point — so the
+/// contour stays counter-clockwise with the packing on its left. A fragment inside the outline
+/// is a rattler in a pore (enclosed); one farther than `max_gap` has left the packing
+/// (detached). Finally the contour is rotated to start at its lowest point again.
+fn wrap_fragments(
+    polys: &Polygons<'_>,
+    neighbours: &Adjacency,
+    touching: &[(u32, u32)],
+    tol: Real,
+    max_gap: Real,
+    points: &mut Vec<ContourPoint>,
+) -> Result<Wrapped, MembraneError> {
+    let n = polys.len();
+    let roots = components(n, touching);
+    let main_root = roots[points[0].particle as usize];
+    let mut members: std::collections::BTreeMap<u32, Vec<u32>> = Default::default();
+    for k in 0..n as u32 {
+        let r = roots[k as usize];
+        if r != main_root {
+            members.entry(r).or_default().push(k);
         }
     }
-    let member: Vec<bool> = roots.iter().map(|&r| r as usize == best).collect();
-    let detached = (0..n as u32).filter(|&k| !member[k as usize]).collect();
-    (member, detached)
+    let mut out = Wrapped::default();
+    let outline: Vec<Point> = points.iter().map(|c| c.pos).collect();
+    let mut pending: Vec<(Vec<u32>, Vec<ContourPoint>)> = Vec::new();
+    for (_, fragment) in members {
+        if winding_number(&outline, &polys.get(fragment[0])[0]) != 0 {
+            out.enclosed.extend(&fragment);
+            continue;
+        }
+        let mut mask = vec![false; n];
+        for &k in &fragment {
+            mask[k as usize] = true;
+        }
+        let contour = walk(polys, neighbours, &mask, tol)?;
+        pending.push((fragment, contour));
+    }
+    let snap = MERGE_RADIUS * tol;
+    while !pending.is_empty() {
+        // (gap, fragment, its contour point, contour segment, attach point)
+        let mut best: Option<(Real, usize, usize, usize, Point)> = None;
+        for (f, (_, fc)) in pending.iter().enumerate() {
+            for (q, fp) in fc.iter().enumerate() {
+                for k in 0..points.len() {
+                    let (a, b) = (points[k].pos, points[(k + 1) % points.len()].pos);
+                    let e = b - a;
+                    let len2 = e.norm_squared();
+                    let t = if len2 > 0.0 {
+                        ((fp.pos - a).dot(&e) / len2).clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    };
+                    let x = a + e * t;
+                    let gap = (fp.pos - x).norm();
+                    if best.is_none_or(|(g, ..)| gap < g) {
+                        best = Some((gap, f, q, k, x));
+                    }
+                }
+            }
+        }
+        let (gap, f, q, k, x) = best.expect("a pending fragment has contour points");
+        if gap > max_gap {
+            break;
+        }
+        let (fragment, fc) = pending.swap_remove(f);
+        out.wrapped.extend(&fragment);
+        let len = points.len();
+        let (from, to) = (points[k], points[(k + 1) % len]);
+        let attach_owner = from.particle;
+        let chain = far_side(&fc, x, q);
+        let (first, last) = (fc[chain[0]], fc[*chain.last().expect("a chain of points")]);
+        let mut detour = Vec::with_capacity(chain.len() + 2);
+        // Arrive at the attach point along the contour (unless it is the segment's start), and
+        // cross the gap to the fragment.
+        if (x - from.pos).norm() <= snap {
+            points[k].kind = PointKind::Gap { to: first.particle };
+        } else {
+            detour.push(ContourPoint {
+                pos: x,
+                particle: attach_owner,
+                body: x,
+                edge: from.edge,
+                kind: PointKind::Gap { to: first.particle },
+            });
+        }
+        for (j, &i) in chain.iter().enumerate() {
+            let mut c = fc[i];
+            if j == 0 {
+                c.kind = PointKind::Crossing {
+                    other: attach_owner,
+                };
+            }
+            if j + 1 == chain.len() {
+                c.kind = PointKind::Gap { to: attach_owner };
+            }
+            detour.push(c);
+        }
+        // Back across the gap to the attach point.
+        if (x - to.pos).norm() > snap {
+            detour.push(ContourPoint {
+                pos: x,
+                particle: attach_owner,
+                body: x,
+                edge: from.edge,
+                kind: PointKind::Crossing {
+                    other: last.particle,
+                },
+            });
+        }
+        points.splice(k + 1..k + 1, detour);
+    }
+    for (fragment, _) in pending {
+        out.detached.extend(fragment);
+    }
+    out.wrapped.sort_unstable();
+    out.enclosed.sort_unstable();
+    out.detached.sort_unstable();
+    if !out.wrapped.is_empty() {
+        let lowest = (0..points.len())
+            .min_by(|&i, &j| {
+                let (p, q) = (points[i].pos, points[j].pos);
+                p.y.total_cmp(&q.y).then(p.x.total_cmp(&q.x))
+            })
+            .unwrap_or(0);
+        points.rotate_left(lowest);
+    }
+    Ok(out)
+}
+
+/// The indices of the fragment contour `fc` (closed, counter-clockwise) that a membrane coming from
+/// the attach point `x` drapes over: the run of edges that do not face `x` (the far side, which
+/// holds the point farthest from `x`), from its first point to its last, counter-clockwise. The
+/// side facing `x` is left out, so the gap between the fragment and the packing is inside the
+/// contour, as under a real membrane tented over the particle, and is not loaded: a fragment
+/// wrapped all round would feel the pressure on every side and no net push back. Falls back to
+/// the whole contour from `q` (its point nearest to `x`) when no edge faces `x`.
+fn far_side(fc: &[ContourPoint], x: Point, q: usize) -> Vec<usize> {
+    let m = fc.len();
+    let faces_x = |i: usize| {
+        let (a, b) = (fc[i].pos, fc[(i + 1) % m].pos);
+        cross(&(b - a), &(x - a)) < 0.0
+    };
+    let visible: Vec<bool> = (0..m).map(faces_x).collect();
+    if m < 3 || !visible.iter().any(|&v| v) {
+        return (0..=m).map(|j| (q + j) % m).collect();
+    }
+    let far = (0..m)
+        .max_by(|&i, &j| (fc[i].pos - x).norm().total_cmp(&(fc[j].pos - x).norm()))
+        .expect("a fragment contour has points");
+    let mut start = far;
+    while !visible[(start + m - 1) % m] {
+        start = (start + m - 1) % m;
+    }
+    let mut end = far;
+    while !visible[end] {
+        end = (end + 1) % m;
+    }
+    let mut chain = vec![start];
+    let mut i = start;
+    while i != end {
+        i = (i + 1) % m;
+        chain.push(i);
+    }
+    chain
+}
+
+/// The winding number of the closed polygon `outline` about `p` (0 outside).
+fn winding_number(outline: &[Point], p: &Point) -> i32 {
+    let n = outline.len();
+    let mut w = 0;
+    for k in 0..n {
+        let (a, b) = (outline[k], outline[(k + 1) % n]);
+        if a.y <= p.y {
+            if b.y > p.y && cross(&(b - a), &(p - a)) > 0.0 {
+                w += 1;
+            }
+        } else if b.y <= p.y && cross(&(b - a), &(p - a)) < 0.0 {
+            w -= 1;
+        }
+    }
+    w
 }
 
 /// Compressed rows of the touching relation, both directions.

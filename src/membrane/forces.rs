@@ -23,7 +23,7 @@
 
 use crate::math::{Point, Real, Vector, rot_cw};
 
-use super::{ContourPoint, Membrane};
+use super::{ContourPoint, Membrane, PointKind};
 
 /// How a membrane segment passes its force to the particles.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -59,8 +59,9 @@ pub(crate) fn classify(contour: &[ContourPoint], vertices: &[u32]) -> Vec<Segmen
             let i = vertices[a] as usize;
             let j = vertices[(a + 1) % m] as usize;
             let (p, q) = (contour[i].particle, contour[j].particle);
-            let consecutive = (i + 1) % n == j;
-            let kind = if consecutive || p == q {
+            // Consecutive contour points lie along p's edge, except across a gap bridge.
+            let along_edge = (i + 1) % n == j && !matches!(contour[i].kind, PointKind::Gap { .. });
+            let kind = if along_edge || p == q {
                 SegmentKind::A { particle: p }
             } else {
                 SegmentKind::B {
@@ -85,6 +86,97 @@ pub fn boundary_loads(membrane: &Membrane, s3: Real, s1: Real, out: &mut Vec<Bou
     boundary_loads_at(membrane, &points, s3, s1, out);
 }
 
+/// The boundary loads with the applied stress split into its isotropic part p = (σ1 + σ3)/2 and
+/// its deviatoric part q = (σ1 − σ3)/2 (`p`, `q` divided by k_n): each segment carries
+/// f = −p N^out − q D·N^out_ref, D = diag(−1, 1), which is −Σ·N^out when the two placements
+/// coincide. `points` places the membrane vertices now (where the loads act, and the geometry
+/// of the pressure part); `reference` places them in a reference state (the geometry of the
+/// deviatoric part).
+///
+/// # Why the deviatoric part is evaluated on a reference shape
+/// A pressure on a closed polygon is conservative: with A segments loaded at their midpoints and
+/// B segments half at each end, the loads are exactly −p ∂A/∂(vertex), so they do the work
+/// −p dA. The deviatoric traction −q D·N^out of the current shape is not the gradient of anything:
+/// the load on vertex a depends on its neighbours' positions through N^out, with
+/// ∂f_x(a)/∂y(a+1) = −½σ3 but ∂f_y(a+1)/∂x(a) = −½σ1 (Σ = diag(σ3, σ1)), a circulatory part
+/// ½(σ1 − σ3) = q. Such a follower load can feed a boundary particle that vibrates on a closed
+/// path (docs/membrane.md measured +2·10⁻² k_n ℓ0² per t0 pumped into two corner particles of a
+/// 10 × 10 sample at q = 0.5 p, all of it dissipated by the dashpots, so the sample never
+/// relaxes). Evaluated on a fixed reference shape, the deviatoric loads are constant vectors at
+/// material points, whose work is exact: they can do no net work over a cycle.
+pub fn boundary_loads_split(
+    membrane: &Membrane,
+    points: &[Point],
+    reference: &[Point],
+    p: Real,
+    q: Real,
+    out: &mut Vec<BoundaryLoad>,
+) {
+    assert_eq!(
+        points.len(),
+        membrane.len(),
+        "one point per membrane vertex"
+    );
+    assert_eq!(
+        reference.len(),
+        membrane.len(),
+        "one reference point per membrane vertex"
+    );
+    out.clear();
+    let m = points.len();
+    for (a, segment) in membrane.segments().iter().enumerate() {
+        let force = split_segment_force(points, reference, a, p, q);
+        push_segment_load(segment.kind, points[a], points[(a + 1) % m], force, out);
+    }
+}
+
+/// The load of segment `a` (from vertex `a` to `a + 1`) in [`boundary_loads_split`]:
+/// −p N^out − q D·N^out_ref.
+pub fn split_segment_force(
+    points: &[Point],
+    reference: &[Point],
+    a: usize,
+    p: Real,
+    q: Real,
+) -> Vector {
+    let m = points.len();
+    let normal_out = rot_cw(&(points[(a + 1) % m] - points[a]));
+    let normal_ref = rot_cw(&(reference[(a + 1) % m] - reference[a]));
+    -normal_out * p - Vector::new(-q * normal_ref.x, q * normal_ref.y)
+}
+
+/// The load of one segment on its particle(s): at the midpoint (A), or half at each end (B).
+fn push_segment_load(
+    kind: SegmentKind,
+    start: Point,
+    end: Point,
+    force: Vector,
+    out: &mut Vec<BoundaryLoad>,
+) {
+    match kind {
+        SegmentKind::A { particle } => out.push(BoundaryLoad {
+            particle,
+            point: nalgebra::center(&start, &end),
+            force,
+        }),
+        SegmentKind::B {
+            start_particle,
+            end_particle,
+        } => {
+            out.push(BoundaryLoad {
+                particle: start_particle,
+                point: start,
+                force: force * 0.5,
+            });
+            out.push(BoundaryLoad {
+                particle: end_particle,
+                point: end,
+                force: force * 0.5,
+            });
+        }
+    }
+}
+
 /// As [`boundary_loads`], with the membrane vertices at `points` (one per membrane vertex, e.g.
 /// from [`Membrane::place`] in a later state): the segments and their owners stay those of the
 /// build, the geometry is the current one. Panics if `points.len() != membrane.len()`.
@@ -106,27 +198,6 @@ pub fn boundary_loads_at(
         let (start, end) = (points[a], points[(a + 1) % m]);
         let normal_out = rot_cw(&(end - start));
         let force = -Vector::new(s3 * normal_out.x, s1 * normal_out.y);
-        match segment.kind {
-            SegmentKind::A { particle } => out.push(BoundaryLoad {
-                particle,
-                point: nalgebra::center(&start, &end),
-                force,
-            }),
-            SegmentKind::B {
-                start_particle,
-                end_particle,
-            } => {
-                out.push(BoundaryLoad {
-                    particle: start_particle,
-                    point: start,
-                    force: force * 0.5,
-                });
-                out.push(BoundaryLoad {
-                    particle: end_particle,
-                    point: end,
-                    force: force * 0.5,
-                });
-            }
-        }
+        push_segment_load(segment.kind, start, end, force, out);
     }
 }

@@ -27,8 +27,11 @@ pub mod forces;
 pub mod refine;
 pub mod strain;
 
-pub use contour::{Contour, ContourPoint, PointKind, RELATIVE_TOLERANCE};
-pub use forces::{BoundaryLoad, Segment, SegmentKind, boundary_loads, boundary_loads_at};
+pub use contour::{Contour, ContourPoint, MAX_WRAPPED_GAP, PointKind, RELATIVE_TOLERANCE};
+pub use forces::{
+    BoundaryLoad, Segment, SegmentKind, boundary_loads, boundary_loads_at, boundary_loads_split,
+    split_segment_force,
+};
 pub use refine::{bending_angle, membrane_vertices};
 pub use strain::{
     average_displacement_gradient, axial_strain, enclosed_area, extents, lateral_strain,
@@ -124,8 +127,10 @@ impl Membrane {
     ///   the walk's tolerance, see [`Contour::walk`]) are dropped.
     /// - `theta_th`: the bending threshold in [0, π]; π gives the convex hull ([`membrane_vertices`]).
     ///
-    /// Particles that are not connected to the main cluster are ignored and listed by
-    /// [`Contour::detached`].
+    /// Particles that have lost their contacts with the main cluster are wrapped by the contour
+    /// when they lie outside it within [`MAX_WRAPPED_GAP`] polygon sizes
+    /// ([`Contour::walk_wrapping`]); the others are ignored and listed by [`Contour::detached`]
+    /// (left the packing) or [`Contour::enclosed`] (rattlers in a pore).
     pub fn build(
         vertices: &[Point],
         offsets: &[usize],
@@ -136,7 +141,8 @@ impl Membrane {
         if !(theta_th.is_finite() && (0.0..=std::f64::consts::PI).contains(&theta_th)) {
             return Err(MembraneError::BadThreshold(theta_th));
         }
-        let contour = Contour::walk(vertices, offsets, world_from_body, pairs)?;
+        let contour =
+            Contour::walk_wrapping(vertices, offsets, world_from_body, pairs, MAX_WRAPPED_GAP)?;
         let positions: Vec<Point> = contour.points().iter().map(|c| c.pos).collect();
         let vertices = membrane_vertices(&positions, theta_th, contour.tolerance()).ok_or(
             MembraneError::DegenerateContour {

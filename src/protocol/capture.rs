@@ -10,7 +10,7 @@ use std::path::Path;
 use crate::contact::law::ContactHistory;
 use crate::dynamics::{EnergyLedger, EngineSnapshot, IntegratorState};
 use crate::math::{Point, Real, Vector};
-use crate::membrane::SegmentKind;
+use crate::membrane::{SegmentKind, split_segment_force};
 use crate::record::proto;
 use crate::record::{
     Frame, RecordError, Recorder, RecordingInfo, RecordingStats, WriterOptions, topic,
@@ -106,7 +106,7 @@ pub fn membrane_frame(run: &Run<'_>) -> Option<proto::Membrane> {
         time: e.time(),
         ..Default::default()
     };
-    let n = pts.len();
+    let reference = run.loading.reference_points();
     let (s1, s3) = (run.loading.s1, run.loading.s3);
     for (a, seg) in mem.segments().iter().enumerate() {
         let c = mem.vertex(a);
@@ -125,10 +125,10 @@ pub fn membrane_frame(run: &Run<'_>) -> Option<proto::Membrane> {
         m.kind.push(kind as i32);
         m.start_particle.push(start);
         m.end_particle.push(end);
-        let d = pts[(a + 1) % n] - pts[a];
-        // −Σ·N_out with N_out = rot_cw(d) = (d.y, −d.x).
-        m.fx.push(-s3 * d.y);
-        m.fy.push(s1 * d.x);
+        // The load the engine applied: −p N_out − q D·N_out,ref (loading.rs).
+        let f = split_segment_force(pts, reference, a, 0.5 * (s1 + s3), 0.5 * (s1 - s3));
+        m.fx.push(f.x);
+        m.fy.push(f.y);
     }
     Some(m)
 }
@@ -177,6 +177,7 @@ fn ledger_state(l: &EnergyLedger) -> proto::SampleState {
         dissipated_viscous: l.dissipated_viscous,
         dissipated_sliding: l.dissipated_sliding,
         external_work: l.external_work,
+        elastic_normal_work: l.elastic_normal_work,
         ..Default::default()
     }
 }
@@ -191,6 +192,7 @@ fn ledger_from_state(s: &proto::SampleState, initial: Real) -> EnergyLedger {
         dissipated_viscous: s.dissipated_viscous,
         dissipated_sliding: s.dissipated_sliding,
         external_work: s.external_work,
+        elastic_normal_work: s.elastic_normal_work,
         initial,
     }
 }

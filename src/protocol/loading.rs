@@ -1,17 +1,57 @@
 //! The membrane as the engine's external loading: stress-controlled boundary forces of
-//! Sec. II B, rebuilt every `interval` steps and carried rigidly by the particles in between.
+//! Sec. II B.
+//!
+//! # The membrane follows the quasistatic shape, the loads act on the current one
+//! Every `interval` steps the membrane is rebuilt — contour walk, hull, bending refinement, A/B
+//! segments — on the **mean configuration** of the steps since the last rebuild: each particle
+//! at the mean of its poses over that window (at the first step of a stage, after
+//! [`MembraneLoading::invalidate`], on the poses of that step). Between rebuilds its vertices are
+//! material points carried by their particles, and each segment carries
+//! f = −p N^out − q D·N^out_ref ([`boundary_loads_split`]): the pressure p = (σ1 + σ3)/2 on the
+//! segment as it is now, the deviatoric part q = (σ1 − σ3)/2, D = diag(−1, 1), on the segment in
+//! the mean configuration it was built on. At rest the two coincide and f = −Σ·N^out.
+//!
+//! Why not the instantaneous configuration, as a literal reading of Sec. II B would: the membrane
+//! is a loading device for quasistatic paths, and its loads must not respond to the particles'
+//! vibrations at the contact time scale λ, or they can feed them (docs/membrane.md):
+//! - a deviatoric traction on the current shape is a circulatory follower load (it has no
+//!   potential; see [`boundary_loads_split`]); on a corner particle rocking on its contacts it
+//!   did +2·10⁻² k_n ℓ0² of work per t0, all of it dissipated by the dashpots, and the sample never
+//!   relaxed;
+//! - a rebuild on the current configuration changes the membrane's topology when a vibrating
+//!   particle's contour points cross the bending threshold θ_b = θ_th, where the membrane's area
+//!   jumps by a finite triangle; with the rebuild interval as a delay, the switching is a
+//!   hysteresis loop run in the direction that pumps (an extruded corner particle hanging by a
+//!   vertex kept a vibration of 2·10⁻⁵ k_n ℓ0² going for 10 t0; with rebuilds stopped it decayed by
+//!   22 decades in 0.16 t0).
+//!
+//! On a window of many contact periods the mean configuration does not vibrate, so neither load
+//! can pump, while both follow the quasistatic deformation, which changes the shape by ~10⁻²
+//! per t0: the default window of 10 contact periods (200 steps at 20 steps per period, 0.008 t0
+//! at Table I's λ) lags it by ~10⁻⁴ of a stage's deformation. The pressure part stays on the
+//! current shape because a pressure is conservative whatever the shape: its loads are exactly
+//! −p ∂A/∂(vertex), so they only ever do the work −p dA.
 
 use std::time::{Duration, Instant};
 
-use crate::dynamics::{LoadContext, Loading, PointLoad};
-use crate::math::{Isometry, Point, Real};
-use crate::membrane::{BoundaryLoad, Membrane, boundary_loads_at, enclosed_area};
+use crate::dynamics::{LoadContext, Loading, Particles, PointLoad};
+use crate::math::{Isometry, Point, Real, Vector};
+use crate::membrane::{BoundaryLoad, Membrane, boundary_loads_split, enclosed_area};
+
+/// A particle on the membrane that has moved this far (units of ℓ0, at its farthest vertex)
+/// since the configuration the membrane was built on makes the membrane rebuild at once, on the
+/// current configuration: a rearrangement (a corner particle squeezed out moves 0.1 ℓ0 in a few
+/// hundred steps) must not meet a membrane of the shape before it, while the vibrations the
+/// mean configuration filters out have amplitudes of 10⁻⁴–10⁻³ ℓ0. Half the default skin of the
+/// neighbour list.
+pub const REBUILD_MOVE: Real = 0.025;
 
 /// The membrane under an applied stress Σ = diag(σ3, σ1) (both divided by k_n).
 pub struct MembraneLoading {
     /// Bending threshold θ_th of the refinement (Table I: 0.25π).
     pub theta_th: Real,
-    /// Steps between rebuilds of the contour and membrane.
+    /// Steps between rebuilds of the contour and membrane, and the window of the mean
+    /// configuration each rebuild is made on (module documentation).
     pub interval: u32,
     /// Applied axial stress σ1/k_n.
     pub s1: Real,
@@ -26,10 +66,19 @@ pub struct MembraneLoading {
     boundary: Vec<BoundaryLoad>,
     rebuilds: u64,
     time_in_membrane: Duration,
+    /// The mean configuration the membrane was last built on: poses, world vertices, and the
+    /// membrane's vertices placed on it (the deviatoric load's geometry).
+    built_on: Vec<Isometry>,
+    built_vertices: Vec<Point>,
+    reference_points: Vec<Point>,
+    /// Sums of (x, y, angle) per particle over the steps since the last rebuild, and how many.
+    pose_sums: Vec<[Real; 3]>,
+    window: u32,
 }
 
 impl MembraneLoading {
-    /// A membrane with no stress applied yet.
+    /// A membrane with no stress applied yet, rebuilt every `interval` steps on the mean
+    /// configuration of those steps.
     pub fn new(theta_th: Real, interval: u32) -> Self {
         MembraneLoading {
             theta_th,
@@ -45,6 +94,11 @@ impl MembraneLoading {
             boundary: Vec::new(),
             rebuilds: 0,
             time_in_membrane: Duration::ZERO,
+            built_on: Vec::new(),
+            built_vertices: Vec::new(),
+            reference_points: Vec::new(),
+            pose_sums: Vec::new(),
+            window: 0,
         }
     }
 
@@ -56,6 +110,12 @@ impl MembraneLoading {
     /// The membrane vertices where they were at the last step.
     pub fn points(&self) -> &[Point] {
         &self.points
+    }
+
+    /// The membrane vertices in the mean configuration the membrane was last built on: the
+    /// geometry of the deviatoric part of the loads (module documentation).
+    pub fn reference_points(&self) -> &[Point] {
+        &self.reference_points
     }
 
     /// Area enclosed by the membrane at the last step.
@@ -73,9 +133,64 @@ impl MembraneLoading {
         self.time_in_membrane
     }
 
-    /// Forces a rebuild at the next step (the last membrane stays readable until then).
+    /// Forces a rebuild at the next step (the last membrane stays readable until then), on the
+    /// configuration of that step: a stage starts afresh, so that a checkpoint taken at a stage
+    /// end needs no membrane to continue bit-identically.
     pub fn invalidate(&mut self) {
         self.since_build = self.interval;
+        self.window = 0;
+        self.pose_sums.clear();
+    }
+
+    /// Whether a particle on the membrane has moved, since the configuration the membrane was
+    /// built on, by more than [`REBUILD_MOVE`] at some vertex (translation plus its radius times
+    /// the rotation, the neighbour list's bound).
+    fn moved_since_build(&self, particles: &Particles) -> bool {
+        if self.membrane.is_none() || self.built_on.len() != particles.len() {
+            return false;
+        }
+        self.touching.iter().any(|&k| {
+            let k = k as usize;
+            let built = &self.built_on[k];
+            let shift = (particles.position[k].coords - built.translation.vector).norm();
+            let turn = (particles.angle[k] - built.rotation.angle()).abs();
+            let turn = turn.min((turn - std::f64::consts::TAU).abs());
+            !(shift + particles.shape[k].radius() * turn <= REBUILD_MOVE)
+        })
+    }
+
+    /// Adds this step's poses to the window's sums.
+    fn accumulate(&mut self, particles: &Particles) {
+        let n = particles.len();
+        if self.pose_sums.len() != n {
+            self.pose_sums.clear();
+            self.pose_sums.resize(n, [0.0; 3]);
+            self.window = 0;
+        }
+        // The angles as the engine integrates them, unwrapped, so that their mean is the mean
+        // rotation.
+        for (k, s) in self.pose_sums.iter_mut().enumerate() {
+            s[0] += particles.position[k].x;
+            s[1] += particles.position[k].y;
+            s[2] += particles.angle[k];
+        }
+        self.window += 1;
+    }
+
+    /// The configuration to build on: the window's mean poses, or this step's when the window
+    /// is empty; the window is emptied.
+    fn take_mean(&mut self) {
+        self.built_on.clone_from(&self.poses);
+        if self.window > 0 {
+            let w = self.window as Real;
+            for (pose, s) in self.built_on.iter_mut().zip(&self.pose_sums) {
+                *pose = Isometry::new(Vector::new(s[0] / w, s[1] / w), s[2] / w);
+            }
+        }
+        for s in &mut self.pose_sums {
+            *s = [0.0; 3];
+        }
+        self.window = 0;
     }
 }
 
@@ -90,26 +205,46 @@ impl Loading for MembraneLoading {
         let p = ctx.particles;
         self.poses.clear();
         self.poses.extend((0..p.len()).map(|k| p.pose(k)));
-        if self.membrane.is_none() || self.since_build >= self.interval {
+        let moved = self.moved_since_build(p);
+        if self.membrane.is_none() || self.since_build >= self.interval || moved {
+            if moved {
+                // A rearrangement, not a vibration: build on the configuration as it is now.
+                self.window = 0;
+            }
+            self.take_mean();
             self.offsets.clear();
             self.offsets.extend(ctx.offsets.iter().map(|&o| o as usize));
+            self.built_vertices.clear();
+            for (k, pose) in self.built_on.iter().enumerate() {
+                self.built_vertices
+                    .extend(p.shape[k].vertices().iter().map(|v| pose * v));
+            }
             let m = Membrane::build(
-                ctx.vertices,
+                &self.built_vertices,
                 &self.offsets,
-                &self.poses,
+                &self.built_on,
                 ctx.pairs,
                 self.theta_th,
             )
             .map_err(|e| format!("membrane: {e}"))?;
+            m.place(&self.built_on, &mut self.reference_points);
             self.touching = m.touching_particles();
             self.membrane = Some(m);
             self.since_build = 0;
             self.rebuilds += 1;
         }
         self.since_build += 1;
+        self.accumulate(p);
         let m = self.membrane.as_ref().expect("built above");
         m.place(&self.poses, &mut self.points);
-        boundary_loads_at(m, &self.points, self.s3, self.s1, &mut self.boundary);
+        boundary_loads_split(
+            m,
+            &self.points,
+            &self.reference_points,
+            0.5 * (self.s1 + self.s3),
+            0.5 * (self.s1 - self.s3),
+            &mut self.boundary,
+        );
         loads.extend_from_slice(&self.boundary);
         damped.extend_from_slice(&self.touching);
         self.time_in_membrane += started.elapsed();

@@ -187,6 +187,7 @@ impl Synthetic {
             dissipated_viscous: r(),
             dissipated_sliding: r(),
             external_work: r(),
+            elastic_normal_work: r(),
             relaxed: step.is_multiple_of(2),
         }
     }
