@@ -209,6 +209,7 @@ pub fn event(run: &Run<'_>, kind: proto::EventKind, stage: usize, message: Strin
             .map(|s| s.name.clone())
             .unwrap_or_default(),
         message,
+        diagnostic: None,
     }
 }
 
@@ -531,11 +532,13 @@ impl Observer for RecordingObserver {
             ),
             StageOutcome::Failed { reason } => (proto::EventKind::Failed, reason.clone()),
         };
-        self.log(
-            topic::EVENTS,
-            r.end.time,
-            Frame::Event(event(run, kind, r.index, msg)),
-        );
+        let mut ev = event(run, kind, r.index, msg);
+        // A stage that did not relax says how (a relaxed one has nothing to diagnose; its
+        // event stays as it was, and so do the golden recordings).
+        if !relaxed {
+            ev.diagnostic = Some(r.diagnostic.clone());
+        }
+        self.log(topic::EVENTS, r.end.time, Frame::Event(ev));
         if pk && relaxed {
             let cp = checkpoint_frame(run, r.index + 1);
             self.log(

@@ -40,11 +40,13 @@ impl Bisection {
     }
 }
 
-/// Keeps the end state of the last stage and the outcome of the first stage that did not relax.
+/// Keeps the end state of the last stage, and the outcome and failure diagnostic of the first
+/// stage that did not relax (of the last stage while every one relaxed).
 #[derive(Default)]
 struct LastStage {
     state: Option<proto::SampleState>,
     outcome: Option<String>,
+    diagnostic: Option<proto::FailureDiagnostic>,
 }
 
 impl Observer for LastStage {
@@ -54,6 +56,9 @@ impl Observer for LastStage {
             r,
             r.outcome == StageOutcome::Relaxed,
         ));
+        if self.outcome.is_none() {
+            self.diagnostic = Some(r.diagnostic.clone());
+        }
         if self.outcome.is_none() && r.outcome != StageOutcome::Relaxed {
             self.outcome = Some(match &r.outcome {
                 StageOutcome::Failed { reason } => format!("failed in {}: {reason}", r.name),
@@ -84,11 +89,15 @@ pub fn run_trial(
         ),
         // A packing that collapses can blow up numerically (energy growth, runaway overlap):
         // that state is not stable, which is what the trial asks.
-        Err(RunError::Dynamics { name, source, .. }) => (
-            false,
-            format!("failed in {name}: numerical blow-up: {source}"),
-            run.engine.step_count(),
-        ),
+        Err(RunError::Dynamics { name, source, .. }) => {
+            // The outcome names the stage that blew up: so does its diagnostic, at the last step.
+            last.diagnostic = run.diagnostic_now();
+            (
+                false,
+                format!("failed in {name}: numerical blow-up: {source}"),
+                run.engine.step_count(),
+            )
+        }
         Err(e) => return Err(e),
     };
     Ok(proto::FailureTrial {
@@ -97,6 +106,7 @@ pub fn run_trial(
         stable,
         outcome,
         state: last.state,
+        diagnostic: last.diagnostic,
         steps,
         // The bracket after this trial is filled in by `bisect`.
         q_lo: -1.0,

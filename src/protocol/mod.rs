@@ -2,6 +2,7 @@
 //! (Sec. III B), the membrane as the engine's loading, and what is measured on the way.
 
 pub mod capture;
+pub mod diagnostic;
 pub mod execute;
 pub mod failure;
 pub mod loading;

@@ -8,9 +8,11 @@ use nalgebra::Matrix2;
 use crate::dynamics::{DynamicsError, EnergyLedger, Engine, Particles};
 use crate::math::{Isometry, Point, Real};
 use crate::membrane::{average_displacement_gradient, extents};
+use crate::record::proto;
 use crate::sample::{Sample, SampleError, SampleSummary};
 use crate::scene::{Scene, Stage};
 
+use super::diagnostic::{KineticCheck, diagnostic, kinetic_rate, localization, particle_kinetic};
 use super::loading::MembraneLoading;
 use super::measure::{coordination, love_stress, unbalanced_force_ratio, void_ratio};
 
@@ -97,6 +99,8 @@ pub struct StageReport {
     pub duration: Real,
     /// The state at the end of the stage.
     pub end: Measurement,
+    /// Kinetic-energy rate and localization of the motion at the end (issue 14).
+    pub diagnostic: proto::FailureDiagnostic,
 }
 
 /// Progress of a running stage, for the command line.
@@ -143,6 +147,8 @@ pub struct StageCursor {
     pub t0: Real,
     /// (time, largest |strain|) at each relaxation check, for the failure test.
     pub strain_history: Vec<(Real, Real)>,
+    /// The kinetic energy at every check (ramp and relaxation), for the failure diagnostic.
+    pub kinetic_history: Vec<KineticCheck>,
     /// Consecutive checks with a particle off the membrane.
     pub detached_checks: usize,
 }
@@ -345,6 +351,7 @@ impl<'s> Run<'s> {
             step0: self.engine.step_count(),
             t0: self.engine.time(),
             strain_history: Vec::new(),
+            kinetic_history: Vec::new(),
             detached_checks: 0,
         });
         observer.stage_start(self, k);
@@ -399,6 +406,15 @@ impl<'s> Run<'s> {
                     });
                 }
                 let m = self.measure();
+                self.cursor
+                    .as_mut()
+                    .expect("a stage in progress")
+                    .kinetic_history
+                    .push(KineticCheck {
+                        time: m.time,
+                        kinetic: m.ledger.kinetic(),
+                        ramping,
+                    });
                 let strain = m.eps1().abs().max(m.eps3().abs());
                 if strain > relax.strain_cap {
                     outcome = Some(StageOutcome::Failed {
@@ -477,6 +493,7 @@ impl<'s> Run<'s> {
             }
         });
         let end = self.measure();
+        let diagnostic = self.diagnose(&cursor);
         Ok(StageReport {
             index: k,
             name: stage.name.clone(),
@@ -486,6 +503,28 @@ impl<'s> Run<'s> {
             wall: started.elapsed(),
             duration: self.engine.time() - cursor.t0,
             end,
+            diagnostic,
         })
+    }
+
+    /// The failure diagnostic of the running stage now (after a numerical blow-up, say), from
+    /// its checks so far; None between stages.
+    pub fn diagnostic_now(&self) -> Option<proto::FailureDiagnostic> {
+        self.cursor.as_ref().map(|c| self.diagnose(c))
+    }
+
+    /// The diagnostic of the stage of `cursor` at the current state: the kinetic-energy rate of
+    /// its checks and the localization of the motion now, against the membrane last built.
+    fn diagnose(&self, cursor: &StageCursor) -> proto::FailureDiagnostic {
+        let touching = self
+            .loading
+            .membrane()
+            .map(|m| m.touching_particles())
+            .unwrap_or_default();
+        let kinetic = particle_kinetic(&self.engine.particles, self.scene.material.lambda);
+        diagnostic(
+            &kinetic_rate(&cursor.kinetic_history),
+            &localization(&kinetic, &touching, &self.detached()),
+        )
     }
 }

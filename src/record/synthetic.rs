@@ -206,6 +206,8 @@ impl Synthetic {
             stage,
             stage_name: name.to_owned(),
             message: message.to_owned(),
+            diagnostic: (kind == EventKind::Failed || kind == EventKind::NotRelaxed)
+                .then(Self::diagnostic),
         }
     }
 
@@ -271,6 +273,27 @@ impl Synthetic {
             q_hi: 2.1e-3,
             state: Some(self.state(step, time, 1, "axial loading")),
             steps: step,
+            diagnostic: Some(Self::diagnostic()),
+        }
+    }
+
+    /// A failure diagnostic with every field set.
+    pub fn diagnostic() -> proto::FailureDiagnostic {
+        proto::FailureDiagnostic {
+            kinetic_rate: 3.25,
+            kinetic_rate_std_error: 0.125,
+            rate_checks: 250,
+            rate_start: 2.0,
+            rate_end: 3.0,
+            rate_in_ramp: false,
+            rate_note: "synthetic".to_owned(),
+            kinetic: 1.5e-7,
+            top_share: 0.75,
+            top_particles: vec![9],
+            top_kinetic: vec![1.125e-7],
+            top_touching: 1,
+            top_detached: 0,
+            localization: proto::Localization::AtMembrane as i32,
         }
     }
 }
