@@ -69,3 +69,57 @@ fn golden_recording_replays_bitwise() {
         assert!((s.damage - (a.n0 - s.coordination) / a.n0).abs() < 1e-15);
     }
 }
+
+/// Recordings made before the failure diagnostic (issue 14) still read: the golden one, whose
+/// stages relaxed, has no stage diagnosis; a failure search whose trials lack the field is
+/// analysed with empty diagnostic cells and counted as undiagnosed, not refused.
+#[test]
+fn recordings_without_the_failure_diagnostic_still_analyse() {
+    use polypack::analysis::tables::failure_trials_csv;
+    use polypack::record::synthetic::Synthetic;
+    use polypack::record::{Frame, Recorder, RecordingInfo, WriterOptions, proto, topic};
+
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/small_biaxial.mcap");
+    let a = analyse(&golden).expect("the golden recording analyses");
+    assert!(a.stage_diagnoses.is_empty() && a.failure_trials.is_empty());
+    assert!(a.failure_localization.is_none());
+
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let path = tmp.path().join("old-failure.mcap");
+    let info = RecordingInfo {
+        scene_name: "failure.toml".into(),
+        scene_toml: "[failure]\npressures = [0.5]\n".into(),
+        resolved_config: String::new(),
+        seed: 3,
+        extra: Default::default(),
+    };
+    let mut rec = Recorder::create(&path, &info, WriterOptions::default()).expect("create");
+    let mut synthetic = Synthetic::new(4, 4, 3);
+    rec.log(topic::SAMPLE, 0.0, synthetic.sample(3))
+        .expect("log");
+    for (k, (q, stable)) in [(2.0e-3, true), (3.0e-3, false)].into_iter().enumerate() {
+        let t = proto::FailureTrial {
+            trial: k as u32,
+            q,
+            stable,
+            diagnostic: None,
+            ..synthetic.failure_trial(0, 0.0)
+        };
+        rec.log(topic::FAILURE, 0.0, Frame::Trial(Box::new(t)))
+            .expect("log");
+    }
+    rec.finish().expect("finish");
+    let a = analyse(&path).expect("an old failure recording analyses");
+    assert_eq!(a.failure_trials.len(), 2);
+    assert!(a.failure_trials.iter().all(|t| t.diagnostic.is_none()));
+    let c = a.failure_localization.expect("counts");
+    assert_eq!((c.failed, c.undiagnosed, c.bulk_fraction()), (1, 1, None));
+    let csv = failure_trials_csv(&a).expect("a table");
+    let row = csv.lines().nth(2).expect("the failed trial's row");
+    assert!(row.ends_with(",,,,,,,,,,,,"), "{row}");
+    assert_eq!(
+        row.matches(',').count(),
+        csv.lines().next().unwrap().matches(',').count(),
+        "{csv}"
+    );
+}

@@ -99,4 +99,68 @@ fn bisection_brackets_the_critical_shear_stress() {
     );
     let csv = std::fs::read_to_string(tmp.path().join("analysis/failure.csv")).expect("csv");
     assert_eq!(csv.lines().count(), 2, "{csv}");
+
+    // Every trial carries its failure diagnostic (issue 14), and the analysis writes it as
+    // recorded: one row per trial, the recorded verdict in its last column.
+    for t in &trials {
+        let d = t.diagnostic.as_ref().expect("a diagnostic on every trial");
+        eprintln!(
+            "q/p = {:.4} {}: rate {:.3} ± {:.3} over {} checks ({}), top {:?} share {:.3}, \
+             touching {}, left {}, {:?}",
+            t.q / t.p,
+            t.outcome,
+            d.kinetic_rate,
+            d.kinetic_rate_std_error,
+            d.rate_checks,
+            d.rate_note,
+            d.top_particles,
+            d.top_share,
+            d.top_touching,
+            d.top_detached,
+            d.localization()
+        );
+        // 25 particles: the top 1 % is the one fastest particle.
+        assert_eq!(d.top_particles.len(), 1, "{d:?}");
+        assert_ne!(d.localization(), proto::Localization::Unspecified, "{d:?}");
+        assert!(d.kinetic.is_finite() && d.kinetic > 0.0, "{d:?}");
+        assert!(
+            d.kinetic_rate.is_finite() || !d.rate_note.is_empty(),
+            "a missing rate says why: {d:?}"
+        );
+        // The top particle's energy is part of the whole.
+        assert!(d.top_kinetic[0] <= d.kinetic * (1.0 + 1e-12), "{d:?}");
+        assert!(
+            (d.top_share - d.top_kinetic[0] / d.kinetic).abs() < 1e-12,
+            "{d:?}"
+        );
+    }
+    // The stable state just below q_c has the paper's exponentially decaying kinetic energy.
+    let d = below.diagnostic.as_ref().expect("diagnostic");
+    assert!(d.kinetic_rate < 0.0, "{d:?}");
+    let csv = std::fs::read_to_string(tmp.path().join("analysis/failure_trials.csv"))
+        .expect("failure_trials.csv");
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), trials.len() + 1, "{csv}");
+    assert!(
+        lines[0].ends_with("top_touching,top_detached,localization"),
+        "{csv}"
+    );
+    for (line, t) in lines[1..].iter().zip(&trials) {
+        let label = polypack::analysis::failure::localization_label(
+            t.diagnostic.as_ref().unwrap().localization(),
+        );
+        assert!(line.ends_with(label), "{line} vs {label}");
+    }
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("analysis/analysis.json")).expect("json"),
+    )
+    .expect("json");
+    assert_eq!(
+        json["failure_trials"].as_array().map(Vec::len),
+        Some(trials.len())
+    );
+    assert!(
+        text.contains("failure diagnostic (failure_trials.csv):"),
+        "{text}"
+    );
 }

@@ -8,7 +8,9 @@ use crate::record::{Frame, RecordError, Recording, proto, topic};
 
 use super::envelope::{Envelope, EnvelopeAnalysis};
 use super::fabric::tiling_coordination;
-use super::failure::{FailureSurface, surface};
+use super::failure::{
+    Diagnosis, FailureLocalization, FailureSurface, TrialRow, surface, trial_rows,
+};
 use super::probe::{Increment, ProbeDataError, envelope};
 use super::replay::strain_increment;
 use super::state::{StateAnalysis, analyse_state};
@@ -48,6 +50,18 @@ pub struct StageIncrement {
     pub d_eps_gamma: f64,
 }
 
+/// A stage that failed or did not relax, with the diagnostic its stage-end event carries.
+#[derive(Clone, Debug, Serialize)]
+pub struct StageDiagnosis {
+    pub stage: u32,
+    pub stage_name: String,
+    pub time: f64,
+    /// "failed" or "not relaxed".
+    pub outcome: String,
+    pub message: String,
+    pub diagnostic: Diagnosis,
+}
+
 /// Everything the analysis found in one recording.
 #[derive(Debug, Serialize)]
 pub struct RecordingAnalysis {
@@ -66,6 +80,11 @@ pub struct RecordingAnalysis {
     #[serde(skip)]
     pub increments: Vec<Increment>,
     pub failure: Option<FailureSurface>,
+    /// Every failure trial with its diagnostic, and where the failed ones' motion was.
+    pub failure_trials: Vec<TrialRow>,
+    pub failure_localization: Option<FailureLocalization>,
+    /// The stages that failed or did not relax, from their stage-end events.
+    pub stage_diagnoses: Vec<StageDiagnosis>,
     /// What could not be computed, naming the topic and the scene setting that records it.
     pub missing: Vec<String>,
     /// The recording's truncation warning, if it was cut short.
@@ -83,6 +102,7 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
         topic::STATE,
         topic::PROBE,
         topic::FAILURE,
+        topic::EVENTS,
     ];
     let mut sample: Option<proto::Sample> = None;
     let mut n0 = 0.0;
@@ -94,6 +114,7 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
     let mut states = Vec::new();
     let mut probe_states = Vec::new();
     let mut trials = Vec::new();
+    let mut stage_diagnoses = Vec::new();
     let (mut seen_contacts, mut seen_state) = (false, false);
     let mut relaxed: Vec<(proto::SampleState, proto::Particles, proto::Membrane)> = Vec::new();
     for item in rec.frames(&topics) {
@@ -123,6 +144,23 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
             }
             Frame::Probe(p) => probe_states.push(*p),
             Frame::Trial(t) => trials.push(*t),
+            Frame::Event(e) => {
+                let outcome = match e.kind() {
+                    proto::EventKind::Failed => "failed",
+                    proto::EventKind::NotRelaxed => "not relaxed",
+                    _ => continue,
+                };
+                if let Some(d) = &e.diagnostic {
+                    stage_diagnoses.push(StageDiagnosis {
+                        stage: e.stage,
+                        stage_name: e.stage_name.clone(),
+                        time: e.time,
+                        outcome: outcome.into(),
+                        message: e.message.clone(),
+                        diagnostic: Diagnosis::from(d),
+                    });
+                }
+            }
             _ => {}
         }
     }
@@ -183,6 +221,9 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
         probe,
         increments,
         failure: (!trials.is_empty()).then(|| surface(&trials, k_n)),
+        failure_trials: trial_rows(&trials, k_n),
+        failure_localization: (!trials.is_empty()).then(|| FailureLocalization::of(&trials)),
+        stage_diagnoses,
         missing,
         truncated: rec.truncation().map(|t| t.to_string()),
     })

@@ -9,6 +9,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
+use super::failure::Diagnosis;
 use super::recording::RecordingAnalysis;
 
 /// One row per recorded state.
@@ -133,6 +134,86 @@ pub fn failure_csv(a: &RecordingAnalysis) -> Option<String> {
         );
     }
     Some(t)
+}
+
+/// One row per failure trial with its failure diagnostic (None without trials). Empty cells for
+/// a trial recorded before the diagnostic existed; `top_particles` separated by spaces.
+pub fn failure_trials_csv(a: &RecordingAnalysis) -> Option<String> {
+    if a.failure_trials.is_empty() {
+        return None;
+    }
+    let mut t = String::from(
+        "pressure_index,trial,p_mpa,q_mpa,q_over_p,stable,outcome,kinetic_rate,kinetic_rate_std_error,\
+         rate_checks,rate_start,rate_end,rate_in_ramp,rate_note,kinetic,top_share,top_particles,\
+         top_touching,top_detached,localization\n",
+    );
+    for r in &a.failure_trials {
+        let _ = write!(
+            t,
+            "{},{},{},{},{},{},\"{}\",",
+            r.pressure_index,
+            r.trial,
+            r.p,
+            r.q,
+            r.q / r.p,
+            r.stable,
+            r.outcome.replace('"', "'")
+        );
+        let _ = match &r.diagnostic {
+            Some(d) => writeln!(t, "{}", diagnosis_cells(d)),
+            None => writeln!(t, ",,,,,,,,,,,,"),
+        };
+    }
+    Some(t)
+}
+
+/// One row per stage that failed or did not relax, with its diagnostic (None without any).
+pub fn stage_diagnoses_csv(a: &RecordingAnalysis) -> Option<String> {
+    if a.stage_diagnoses.is_empty() {
+        return None;
+    }
+    let mut t = String::from(
+        "stage,stage_name,time,outcome,message,kinetic_rate,kinetic_rate_std_error,rate_checks,\
+         rate_start,rate_end,rate_in_ramp,rate_note,kinetic,top_share,top_particles,top_touching,\
+         top_detached,localization\n",
+    );
+    for s in &a.stage_diagnoses {
+        let _ = writeln!(
+            t,
+            "{},\"{}\",{},{},\"{}\",{}",
+            s.stage,
+            s.stage_name.replace('"', "'"),
+            s.time,
+            s.outcome,
+            s.message.replace('"', "'"),
+            diagnosis_cells(&s.diagnostic)
+        );
+    }
+    Some(t)
+}
+
+/// The 13 CSV cells of a diagnosis, from `kinetic_rate` to `localization`.
+fn diagnosis_cells(d: &Diagnosis) -> String {
+    format!(
+        "{},{},{},{},{},{},\"{}\",{},{},{},{},{},{}",
+        d.kinetic_rate,
+        d.kinetic_rate_std_error,
+        d.rate_checks,
+        d.rate_start,
+        d.rate_end,
+        d.rate_in_ramp,
+        d.rate_note.replace('"', "'"),
+        d.kinetic,
+        d.top_share,
+        d.top_particles
+            .iter()
+            .map(u32::to_string)
+            .collect::<Vec<_>>()
+            .join(" "),
+        d.top_touching,
+        d.top_detached,
+        d.localization
+    )
 }
 
 /// How far the replayed values are from the live ones, over every state that could be replayed.

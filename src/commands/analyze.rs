@@ -56,6 +56,32 @@ pub fn summary(a: &RecordingAnalysis) -> String {
     if let Some(p) = &a.probe {
         t.push_str(&report::envelope_summary(p, a.k_n_mpa));
     }
+    for s in &a.stage_diagnoses {
+        t.push_str(&format!(
+            "stage {} {} {} at t = {:.4}: {}\n",
+            s.stage,
+            s.stage_name,
+            s.outcome,
+            s.time,
+            s.diagnostic.describe()
+        ));
+    }
+    if let Some(c) = &a.failure_localization {
+        t.push_str(&format!(
+            "failure diagnostic (failure_trials.csv): {}\n",
+            c.sentence()
+        ));
+        for r in a.failure_trials.iter().filter(|r| !r.stable) {
+            if let Some(d) = &r.diagnostic {
+                t.push_str(&format!(
+                    "  p = {:.4} MPa, q/p = {:.4}: {}\n",
+                    r.p,
+                    r.q / r.p,
+                    d.describe()
+                ));
+            }
+        }
+    }
     for m in &a.missing {
         t.push_str(&format!("not computed: {m}\n"));
     }
@@ -111,6 +137,12 @@ pub fn run(args: &AnalyzeArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         }
         if let Some(csv) = tables::failure_csv(&a) {
             write(&dir.join("failure.csv"), &csv)?;
+        }
+        if let Some(csv) = tables::failure_trials_csv(&a) {
+            write(&dir.join("failure_trials.csv"), &csv)?;
+        }
+        if let Some(csv) = tables::stage_diagnoses_csv(&a) {
+            write(&dir.join("stage_diagnoses.csv"), &csv)?;
         }
         write(
             &dir.join("analysis.json"),

@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::time::Duration;
 
-use polypack::analysis::failure::{FailureSurface, surface};
+use polypack::analysis::failure::{FailureLocalization, FailureSurface, surface};
 use polypack::protocol::failure::Bisection;
 use polypack::scene::FailureSearch;
 
@@ -16,7 +16,13 @@ pub fn summary(
     wall: Duration,
 ) -> String {
     let trials: Vec<_> = bisections.iter().flat_map(|b| b.trials.clone()).collect();
-    surface_table(&surface(&trials, k_n), search, wall)
+    let mut t = surface_table(&surface(&trials, k_n), search, wall);
+    let _ = writeln!(
+        t,
+        "failure diagnostic: {}",
+        FailureLocalization::of(&trials).sentence()
+    );
+    t
 }
 
 /// The table of brackets and the fit.

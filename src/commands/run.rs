@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use polypack::analysis::failure::Diagnosis;
 use polypack::protocol::execute::{Options, execute};
 use polypack::protocol::probe::Direction;
 use polypack::protocol::{Observer, Progress, Run, RunSummary, StageOutcome, StageReport};
@@ -126,7 +127,10 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
                     t.q * k_n,
                     t.q / t.p,
                     if t.stable { "stable" } else { &t.outcome }
-                )
+                );
+                if let (false, Some(d)) = (t.stable, &t.diagnostic) {
+                    eprintln!("    diagnostic: {}", Diagnosis::from(d).describe());
+                }
             });
         }
     };
@@ -334,6 +338,10 @@ pub fn summary_table(scene: &Scene, s: &RunSummary) -> String {
         );
         if let StageOutcome::Failed { reason } = &r.outcome {
             let _ = writeln!(t, "    failed: {reason}");
+        }
+        if r.outcome != StageOutcome::Relaxed {
+            let d = Diagnosis::from(&r.diagnostic);
+            let _ = writeln!(t, "    diagnostic: {}", d.describe());
         }
     }
     if let Some(last) = s.stages.last() {
