@@ -144,6 +144,8 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             observer: Some(&mut display),
             on_probe_direction: Some(&on_direction),
             on_failure_trial: Some(&on_trial),
+            // A blow-up in a probe scene's stages stops `run` with its error and remedy.
+            drive_failure_skips_probe: false,
         },
     );
     if let Some(bar) = &bar {

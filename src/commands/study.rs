@@ -44,12 +44,22 @@ fn merge(dir: &Path, plan: &Plan, quiet: bool) -> anyhow::Result<()> {
     let r = report::merge(dir, plan)?;
     let md = dir.join("report.md");
     println!(
-        "{} probes, {} failure searches, {} fitted parameters; report {}",
+        "{} probes ({} skipped), {} failure searches, {} fitted parameters; report {}",
         r.probes.len(),
+        r.probes_skipped.len(),
         r.failures.len(),
         r.fits.len(),
         md.display()
     );
+    for s in &r.probes_skipped {
+        println!("  probe skipped: {}: {}", s.task, s.reason);
+    }
+    if r.failure_localization.failed > 0 {
+        println!(
+            "  failure diagnostic: {}",
+            r.failure_localization.sentence()
+        );
+    }
     for f in &r.fits {
         println!(
             "  {:<28} {:<10} = {:>12.5} ± {:.5} (per sample {:.5} ± {:.5}, n = {})",
@@ -172,14 +182,22 @@ fn describe(outcome: &TaskRun) -> String {
             )
         })
     };
+    let skipped = |s: &Option<String>| {
+        s.as_ref()
+            .map_or(String::new(), |why| format!(" (probe skipped: {why})"))
+    };
     match outcome {
         TaskRun::AlreadyDone => "already done".into(),
-        TaskRun::Ran { kept: k } => format!("done{}", kept(k)),
+        TaskRun::Ran {
+            kept: k,
+            probe_skipped: s,
+        } => format!("done{}{}", skipped(s), kept(k)),
         TaskRun::Resumed {
             kept: k,
             from,
             stage,
             time,
+            probe_skipped: s,
         } => {
             let source = if k.as_ref() == Some(from) {
                 format!("the interrupted attempt, kept as {}", from.display())
@@ -187,7 +205,8 @@ fn describe(outcome: &TaskRun) -> String {
                 format!("{}{}", from.display(), kept(k))
             };
             format!(
-                "done, resumed from the checkpoint before stage {stage} (t = {time:.4} t0) of {source}"
+                "done{}, resumed from the checkpoint before stage {stage} (t = {time:.4} t0) of {source}",
+                skipped(s)
             )
         }
     }

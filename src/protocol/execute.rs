@@ -30,6 +30,11 @@ pub struct Options<'a> {
     /// Called as each probe direction or failure trial ends (from any thread).
     pub on_probe_direction: Option<&'a (dyn Fn(&Direction) + Sync)>,
     pub on_failure_trial: Option<&'a (dyn Fn(&proto::FailureTrial) + Sync)>,
+    /// For a scene with a probe: a numerical blow-up in the stages before it (the drive) is an
+    /// outcome, "probe skipped: the drive failed: …", not an error — as a failure trial counts
+    /// a blow-up as not stable. The study's probe tasks ask for it; `polypack run` does not, so
+    /// that a blow-up there stops with its error and remedy.
+    pub drive_failure_skips_probe: bool,
 }
 
 impl Default for Options<'_> {
@@ -41,6 +46,7 @@ impl Default for Options<'_> {
             observer: None,
             on_probe_direction: None,
             on_failure_trial: None,
+            drive_failure_skips_probe: false,
         }
     }
 }
@@ -53,7 +59,7 @@ pub struct Executed {
     /// The probe's recorded states (BASE first), when the scene has a probe and its stages
     /// relaxed.
     pub probe: Option<Vec<proto::ProbeState>>,
-    /// Why the probe was skipped.
+    /// Why the probe was skipped (also recorded as a PROBE_SKIPPED event).
     pub probe_skipped: Option<String>,
     /// The failure search, per pressure.
     pub failure: Option<Vec<Bisection>>,
@@ -144,7 +150,7 @@ pub fn execute(scene: &Scene, mut options: Options<'_>) -> Result<Executed, Exec
     };
     match result {
         Ok(mut done) => {
-            let message = match (&done.summary, &done.failure) {
+            let mut message = match (&done.summary, &done.failure) {
                 (Some(s), _) => format!(
                     "run ended: last stage {}",
                     s.stages.last().map_or("no stage", |r| r.outcome.label())
@@ -152,6 +158,9 @@ pub fn execute(scene: &Scene, mut options: Options<'_>) -> Result<Executed, Exec
                 (None, Some(_)) => "failure search ended".into(),
                 _ => "run ended".into(),
             };
+            if let Some(why) = &done.probe_skipped {
+                message.push_str(&format!("; probe skipped: {why}"));
+            }
             let stats = rec
                 .finish(&run, message)
                 .map_err(|source| ExecuteError::Record {
@@ -197,15 +206,33 @@ fn body(
         Some(cp) => capture::restore_checkpoint(run, cp).map_err(ExecuteError::Resume)?,
         None => 0,
     };
-    let summary = {
+    let result = {
         let mut tee = Tee {
             recording: recording.as_mut().map(|(r, _)| r),
             other: options.observer.as_deref_mut(),
         };
         match options.resume {
-            Some(_) => run.run_from(first, &mut tee)?,
-            None => run.run_all(&mut tee)?,
+            Some(_) => run.run_from(first, &mut tee),
+            None => run.run_all(&mut tee),
         }
+    };
+    let summary = match result {
+        Ok(summary) => summary,
+        Err(err @ RunError::Dynamics { .. })
+            if scene.probe.is_some() && options.drive_failure_skips_probe =>
+        {
+            let why = format!("the drive failed: numerical blow-up: {}", error_chain(&err));
+            if let Some((rec, _)) = recording.as_mut() {
+                let stage = run.cursor().map_or(0, |c| c.stage);
+                rec.error_event(run, stage, error_chain(&err));
+                skipped_event(rec, run, stage, &why);
+            }
+            return Ok(Executed {
+                probe_skipped: Some(why),
+                ..Executed::default()
+            });
+        }
+        Err(err) => return Err(err.into()),
     };
     let mut done = Executed::default();
     if let Some(p) = &scene.probe {
@@ -228,13 +255,23 @@ fn body(
                 done.probe = Some(all);
             }
             _ => {
-                done.probe_skipped =
-                    Some("the stages did not all relax, so the probe has no base state".into());
+                let why = "the stages did not all relax, so the probe has no base state";
+                if let Some((rec, _)) = recording.as_mut() {
+                    let stage = summary.stages.last().map_or(0, |r| r.index);
+                    skipped_event(rec, run, stage, why);
+                }
+                done.probe_skipped = Some(why.into());
             }
         }
     }
     done.summary = Some(summary);
     Ok(done)
+}
+
+/// Records that the probe was skipped, and why.
+fn skipped_event(rec: &mut RecordingObserver, run: &Run<'_>, stage: usize, why: &str) {
+    let e = capture::event(run, proto::EventKind::ProbeSkipped, stage, why.to_string());
+    rec.log(topic::EVENTS, run.engine.time(), Frame::Event(e));
 }
 
 fn probe_messages(base: Base, states: Vec<Vec<proto::ProbeState>>) -> Vec<proto::ProbeState> {

@@ -330,15 +330,20 @@ fn resume_point(task_dir: &Path, scene: &Scene) -> Option<(proto::Checkpoint, Pa
 pub enum TaskRun {
     /// The task was done (its `done.json` and a complete recording exist): nothing ran.
     AlreadyDone,
-    /// Ran from t = 0; `kept` names an earlier attempt's recording, kept under that name.
-    Ran { kept: Option<PathBuf> },
+    /// Ran from t = 0; `kept` names an earlier attempt's recording, kept under that name;
+    /// `probe_skipped` says why a probe task has no probe (its drive did not relax, or failed).
+    Ran {
+        kept: Option<PathBuf>,
+        probe_skipped: Option<String>,
+    },
     /// Continued from the checkpoint before stage `stage` (at simulated time `time`) of the
-    /// earlier attempt recorded in `from`; `kept` as for `Ran`.
+    /// earlier attempt recorded in `from`; `kept` and `probe_skipped` as for `Ran`.
     Resumed {
         kept: Option<PathBuf>,
         from: PathBuf,
         stage: usize,
         time: f64,
+        probe_skipped: Option<String>,
     },
 }
 
@@ -407,6 +412,9 @@ pub fn run_task(dir: &Path, plan: &Plan, index: usize) -> Result<TaskRun, StudyE
             recording: Some(path.clone()),
             metadata,
             resume: resume.as_ref().map(|(cp, _)| cp),
+            // A drive that blows up is this task's outcome (the state is unstable, as a failure
+            // trial counts it), recorded and reported as a skipped probe, not an error to retry.
+            drive_failure_skips_probe: true,
             ..Options::default()
         },
     );
@@ -423,14 +431,19 @@ pub fn run_task(dir: &Path, plan: &Plan, index: usize) -> Result<TaskRun, StudyE
         "resumed_before_stage": resume.as_ref().map(|(cp, _)| cp.stage),
     });
     std::fs::write(&marker, summary.to_string()).map_err(|e| io(&marker, e))?;
+    let probe_skipped = done.probe_skipped;
     Ok(match resume {
         Some((cp, from)) => TaskRun::Resumed {
             kept,
             from,
             stage: cp.stage as usize,
             time: cp.time,
+            probe_skipped,
         },
-        None => TaskRun::Ran { kept },
+        None => TaskRun::Ran {
+            kept,
+            probe_skipped,
+        },
     })
 }
 

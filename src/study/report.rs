@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use crate::analysis::failure::{P0_MPA, surface};
+use crate::analysis::failure::{FailureLocalization, P0_MPA, surface};
 use crate::analysis::fit::{self, Fit, scatter};
 use crate::analysis::plot::{self, Chart, Series, Style};
 use crate::analysis::recording::analyse;
@@ -50,6 +50,18 @@ pub struct FailureRow {
     pub q_c: Option<f64>,
 }
 
+/// A probe task that ran but has no probe: its drive did not relax, or failed (a numerical
+/// blow-up of an unstable state). Stresses in MPa.
+#[derive(Clone, Debug, Serialize)]
+pub struct SkippedProbe {
+    pub task: String,
+    pub seed: u64,
+    pub p: f64,
+    pub q: f64,
+    /// As the recording's PROBE_SKIPPED event says (or its done.json, for older recordings).
+    pub reason: String,
+}
+
 /// One fitted parameter: pooled over all samples with its standard error, and the scatter of
 /// the same fit made sample by sample.
 #[derive(Clone, Debug, Serialize)]
@@ -67,7 +79,12 @@ pub struct FitRow {
 #[derive(Clone, Debug, Serialize)]
 pub struct StudyReport {
     pub probes: Vec<ProbeRow>,
+    /// Probe tasks done without a probe, and why.
+    pub probes_skipped: Vec<SkippedProbe>,
     pub failures: Vec<FailureRow>,
+    /// Where the failed trials' kinetic energy was (the failure diagnostic of each trial):
+    /// how many failures are the bulk's.
+    pub failure_localization: FailureLocalization,
     pub fits: Vec<FitRow>,
     /// Fits that could not be made, and why.
     pub not_fitted: Vec<String>,
@@ -92,6 +109,7 @@ pub fn merge(dir: &Path, plan: &Plan) -> Result<StudyReport, StudyError> {
     // rather than silently left out of the report.
     super::check_recordings(dir, plan)?;
     let mut probes = Vec::new();
+    let mut probes_skipped = Vec::new();
     let mut failures = Vec::new();
     let mut failed_trials: Vec<(f64, f64)> = Vec::new();
     let mut pending = Vec::new();
@@ -109,8 +127,17 @@ pub fn merge(dir: &Path, plan: &Plan) -> Result<StudyReport, StudyError> {
         })?;
         k_n = a.k_n_mpa;
         match task.kind {
-            TaskKind::Probe { seed, .. } => {
-                let Some(pa) = &a.probe else { continue };
+            TaskKind::Probe { seed, p, q } => {
+                let Some(pa) = &a.probe else {
+                    probes_skipped.push(SkippedProbe {
+                        task: task.name.clone(),
+                        seed,
+                        p: p * k_n,
+                        q: q * k_n,
+                        reason: skip_reason(dir, task, &path),
+                    });
+                    continue;
+                };
                 let base = a.states.iter().rev().find(|s| s.relaxed);
                 let el = pa.elastic.as_ref();
                 let nan = f64::NAN;
@@ -335,12 +362,15 @@ pub fn merge(dir: &Path, plan: &Plan) -> Result<StudyReport, StudyError> {
         }
     }
 
+    let failure_localization = FailureLocalization::of(&pooled);
     let isotropy_limit = isotropy_limit(&probes, &seeds);
     let report_dir = dir.join("report");
     std::fs::create_dir_all(&report_dir).map_err(|e| super::io(&report_dir, e))?;
     let mut report = StudyReport {
         probes,
+        probes_skipped,
         failures,
+        failure_localization,
         fits,
         not_fitted,
         isotropy_limit,
@@ -351,6 +381,29 @@ pub fn merge(dir: &Path, plan: &Plan) -> Result<StudyReport, StudyError> {
         figures(&report, &failed_trials, &report_dir).map_err(|e| super::io(&report_dir, e))?;
     write_tables(&report, dir)?;
     Ok(report)
+}
+
+/// Why a done probe task has no probe: its recording's PROBE_SKIPPED event, else what its
+/// done.json says (recordings made before that event), else that no /probe message was recorded.
+fn skip_reason(dir: &Path, task: &super::Task, recording: &Path) -> String {
+    let from_events = crate::record::Recording::open(recording)
+        .ok()
+        .and_then(|rec| {
+            rec.messages::<proto::Event>(crate::record::topic::EVENTS)
+                .filter_map(Result::ok)
+                .map(|(_, e)| e)
+                .filter(|e| e.kind() == proto::EventKind::ProbeSkipped)
+                .map(|e| e.message)
+                .last()
+        });
+    from_events
+        .or_else(|| {
+            let done =
+                std::fs::read_to_string(super::task_dir(dir, task).join("done.json")).ok()?;
+            let v: serde_json::Value = serde_json::from_str(&done).ok()?;
+            v.get("probe_skipped")?.as_str().map(str::to_owned)
+        })
+        .unwrap_or_else(|| "no /probe message recorded".into())
 }
 
 /// Whether a sample's own fit determines parameter k: finite, with a standard error below ten
@@ -725,10 +778,11 @@ pub fn markdown(r: &StudyReport) -> String {
         .collect();
     let _ = writeln!(
         t,
-        "{} samples (seeds {:?}), {} probes, {} failure searches. Stresses and moduli in MPa, angles in degrees; every value recomputed from the task recordings under `tasks/`.\n",
+        "{} samples (seeds {:?}), {} probes ({} skipped), {} failure searches. Stresses and moduli in MPa, angles in degrees; every value recomputed from the task recordings under `tasks/`.\n",
         seeds.len(),
         seeds,
         r.probes.len(),
+        r.probes_skipped.len(),
         r.failures.len()
     );
     if !r.pending.is_empty() {
@@ -792,6 +846,32 @@ pub fn markdown(r: &StudyReport) -> String {
             show(f.q_failed),
             show(f.q_c)
         );
+    }
+    let fl = &r.failure_localization;
+    if fl.failed > 0 {
+        let _ = writeln!(
+            t,
+            "\nFailure diagnostic (Sec. IV A: a stable state has an exponentially decaying kinetic energy, a failing one does not): {}. A failure is the bulk's when the fastest 1 % of the particles carry less than half of its kinetic energy; localized at the membrane when they carry more and all of them touch the membrane or have left the packing through it. Fraction of failure trials whose failure is the bulk's: {}. Per trial: each task's `polypack analyze tasks/NAME/run.mcap` (failure_trials.csv).",
+            fl.sentence(),
+            fl.bulk_fraction()
+                .map_or("n/a (no diagnosed failure)".to_string(), |f| format!(
+                    "{f:.3}"
+                ))
+        );
+    }
+    if !r.probes_skipped.is_empty() {
+        t.push_str("\n## Skipped probes\n\nProbe tasks done without a probe: the drive to (p, q) did not relax, or failed (a numerical blow-up counts as a failed drive, as it does in the failure search).\n\n| task | seed | p | q | why |\n|---|---|---|---|---|\n");
+        for s in &r.probes_skipped {
+            let _ = writeln!(
+                t,
+                "| {} | {} | {:.4} | {:.4} | {} |",
+                s.task,
+                s.seed,
+                s.p,
+                s.q,
+                s.reason.replace('|', "\\|")
+            );
+        }
     }
     t.push_str("\n## Figures\n\n");
     for f in r
