@@ -9,10 +9,13 @@
 //!   A task interrupted midway (killed, out of time) is resumed: its recording is kept as
 //!   `run.partial-N.mcap`, and a probe task continues from the last checkpoint of its earlier
 //!   attempts into a fresh `run.mcap` (bit-identical to an uninterrupted run from there on). A
-//!   failure search records no checkpoints and is run again whole.
+//!   failure search records no checkpoints and is run again whole. A lock file
+//!   (`tasks/<name>/task.lock`, [`lock`]) keeps a second copy of a running task (a Slurm requeue)
+//!   from touching its files; a stale one, left by a killed copy on this host, is taken over.
 //! - [`run_local`]: every task not yet done, in parallel (rayon), then [`report::merge`].
 //! - [`slurm`]: the same tasks as a Slurm job array, with the merge as a dependent job.
 
+pub mod lock;
 pub mod report;
 pub mod slurm;
 
@@ -86,6 +89,19 @@ pub enum StudyError {
     },
     #[error("{0}")]
     Slurm(String),
+    #[error(
+        "task {name} is already running: its lock {} is held by {holder}. Two copies of one task \
+         (e.g. a Slurm job requeued while the first still runs) would overwrite each other's \
+         recording, so this one stops. If that process is gone (killed, its node lost: check \
+         with `squeue` or `ps`), remove {} and run the task again",
+        lock.display(),
+        lock.display()
+    )]
+    Locked {
+        name: String,
+        lock: PathBuf,
+        holder: String,
+    },
 }
 
 fn missing_recordings(dir: &Path, missing: &[(usize, PathBuf)]) -> String {
@@ -375,14 +391,20 @@ pub fn run_task(dir: &Path, plan: &Plan, index: usize) -> Result<TaskRun, StudyE
     let tdir = task_dir(dir, task);
     let path = task_recording(dir, task);
     let marker = tdir.join("done.json");
+    if marker.is_file() && recording_complete(&path) {
+        return Ok(TaskRun::AlreadyDone);
+    }
+    let scene = task_scene(&plan.scene()?, task);
+    std::fs::create_dir_all(&tdir).map_err(|e| io(&tdir, e))?;
+    // From here on this copy owns the task's files (see `lock`); the lock goes when it returns.
+    let task_lock = lock::TaskLock::acquire(&tdir, &task.name)?;
+    // Another copy may have finished between the check above and the lock: check again.
     if marker.is_file() {
         if recording_complete(&path) {
             return Ok(TaskRun::AlreadyDone);
         }
         std::fs::remove_file(&marker).map_err(|e| io(&marker, e))?;
     }
-    let scene = task_scene(&plan.scene()?, task);
-    std::fs::create_dir_all(&tdir).map_err(|e| io(&tdir, e))?;
     let kept = if path.exists() {
         let n = partial_recordings(&tdir).last().map_or(1, |(n, _)| n + 1);
         let partial = tdir.join(format!("run.partial-{n}.mcap"));
@@ -429,6 +451,7 @@ pub fn run_task(dir: &Path, plan: &Plan, index: usize) -> Result<TaskRun, StudyE
         "probe_skipped": done.probe_skipped,
         "resumed_from": resume.as_ref().map(|(_, from)| file_name(from)),
         "resumed_before_stage": resume.as_ref().map(|(cp, _)| cp.stage),
+        "lock_taken_over": &task_lock.took_over,
     });
     std::fs::write(&marker, summary.to_string()).map_err(|e| io(&marker, e))?;
     let probe_skipped = done.probe_skipped;
