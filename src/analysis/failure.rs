@@ -273,6 +273,9 @@ impl FailureLocalization {
 
     /// One sentence: "3 failed trials: 1 in the bulk (33 %), 2 localized at the membrane".
     pub fn sentence(&self) -> String {
+        if self.failed == 0 {
+            return "no failed trial".into();
+        }
         let mut parts = vec![format!(
             "{} in the bulk{}",
             self.bulk,
@@ -380,7 +383,11 @@ mod tests {
             rows[2].diagnostic.as_ref().map(|d| d.localization.as_str()),
             Some("localized at the membrane")
         );
-        assert_eq!(FailureLocalization::of(&[]).bulk_fraction(), None);
+        let none = FailureLocalization::of(&[]);
+        assert_eq!(
+            (none.bulk_fraction(), none.sentence()),
+            (None, "no failed trial".into())
+        );
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //!   relaxation checks of the last [`RATE_WINDOW`] of the stage (negative: decaying, positive:
 //!   growing), with its standard error;
 //! - the **localization** of the motion at the stage end: the share of the kinetic energy carried
-//!   by the top [`TOP_FRACTION`] of the particles ranked by kinetic energy, and whether those touch
+//!   by the top 1 % ([`TOP_ONE_IN`]) of the particles ranked by kinetic energy, and whether those touch
 //!   the membrane — a failure carried by a corner particle slipping out is not the packing's.
 //!
 //! Everything here is computed once per stage end from what the runner keeps (the kinetic energy
@@ -27,14 +27,16 @@ pub const RATE_WINDOW: Real = 1.0;
 /// Checks needed for a standard error of the rate (two give a slope, with no error).
 pub const MIN_RATE_CHECKS: usize = 3;
 
-/// The share of particles whose kinetic energy is weighed: 1 % (at least one particle). For the
-/// paper's 10 × 10 sample that is the single fastest particle.
-pub const TOP_FRACTION: Real = 0.01;
+/// The top is one particle in this many, rounded up: 1 % (at least one particle). For the
+/// paper's 10 × 10 sample that is the single fastest particle; 4 for 20 × 20.
+pub const TOP_ONE_IN: usize = 100;
 
 /// The top carrying at least this share of the kinetic energy is *localized* motion. If the
 /// energy were spread evenly the top 1 % would carry about 1 %; a packing failing in the bulk
 /// (a shear band, a collapse) moves many particles, and its top 1 % carry a few to a few tens of
-/// per cent. Half of all the energy in 1 % of the particles is then unmistakably a few particles
+/// per cent (3–18 % in the twelve failed trials of `scenes/failure.toml`), while one corner
+/// particle slipping out carries almost all of it (95 % for the bundled biaxial scene with
+/// seed 1). Half of all the energy in 1 % of the particles is unmistakably a few particles
 /// moving on their own.
 pub const LOCALIZED_SHARE: Real = 0.5;
 
@@ -186,9 +188,9 @@ pub fn particle_kinetic(particles: &Particles, lambda: Real) -> Vec<Real> {
         .collect()
 }
 
-/// The number of particles in the top [`TOP_FRACTION`] of `n` (at least one, at most n).
+/// The number of particles in the top 1 % of `n` ([`TOP_ONE_IN`]; at least one, at most n).
 pub fn top_count(n: usize) -> usize {
-    ((n as Real * TOP_FRACTION).ceil() as usize).clamp(1.min(n), n)
+    n.div_ceil(TOP_ONE_IN).clamp(1.min(n), n)
 }
 
 /// The localization of `kinetic` (per particle): the top [`top_count`] particles by kinetic
@@ -400,9 +402,10 @@ mod tests {
                 top_count(1),
                 top_count(100),
                 top_count(101),
+                top_count(700),
                 top_count(900)
             ],
-            [0, 1, 1, 2, 9]
+            [0, 1, 1, 2, 7, 9]
         );
         let m = localization(&[0.0, 0.0], &[], &[]);
         assert_eq!(m.verdict, proto::Localization::AtRest);
