@@ -23,7 +23,7 @@
 
 use crate::math::{Point, Real, Vector, rot_cw};
 
-use super::{ContourPoint, Membrane, PointKind};
+use super::{ContourPoint, MaterialPoint, Membrane, PointKind};
 
 /// How a membrane segment passes its force to the particles.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -38,7 +38,8 @@ pub enum SegmentKind {
 }
 
 /// One membrane segment: from contour point `start` to contour point `end` (indices into the
-/// contour; the last segment ends at 0).
+/// contour; the last segment ends at 0). The zero-length B segment that joins the two nodes of a
+/// crossing point (see [`Membrane`]) has `start == end`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Segment {
     pub start: u32,
@@ -49,6 +50,53 @@ pub struct Segment {
 /// One boundary force, applied at `point` (world) on `particle`: the engine's point load, so
 /// that the membrane's loads go to the engine without conversion.
 pub use crate::dynamics::PointLoad as BoundaryLoad;
+
+/// The loaded polygon of a membrane (see [`Membrane`]): a node per membrane vertex, on its owner,
+/// and after each A segment on particle p that ends at a vertex owned by another particle a
+/// second node, the same point on p, with a B segment of zero length from it to the next node.
+/// Returns the nodes, their positions and the segments between consecutive nodes.
+pub(crate) fn nodes(
+    contour: &[ContourPoint],
+    spans: &[Segment],
+    world_from_body: &[crate::math::Isometry],
+) -> (Vec<MaterialPoint>, Vec<Point>, Vec<Segment>) {
+    let mut nodes = Vec::with_capacity(spans.len() + spans.len() / 4);
+    let mut positions = Vec::with_capacity(nodes.capacity());
+    let mut segments = Vec::with_capacity(nodes.capacity());
+    for s in spans {
+        let start = contour[s.start as usize];
+        let end = contour[s.end as usize];
+        nodes.push(MaterialPoint {
+            particle: start.particle,
+            body: start.body,
+        });
+        positions.push(start.pos);
+        match s.kind {
+            SegmentKind::A { particle } if end.particle != particle => {
+                segments.push(Segment {
+                    start: s.start,
+                    end: s.end,
+                    kind: s.kind,
+                });
+                nodes.push(MaterialPoint {
+                    particle,
+                    body: world_from_body[particle as usize].inverse_transform_point(&end.pos),
+                });
+                positions.push(end.pos);
+                segments.push(Segment {
+                    start: s.end,
+                    end: s.end,
+                    kind: SegmentKind::B {
+                        start_particle: particle,
+                        end_particle: end.particle,
+                    },
+                });
+            }
+            _ => segments.push(*s),
+        }
+    }
+    (nodes, positions, segments)
+}
 
 /// The A/B types of the segments between consecutive membrane vertices (contour indices).
 pub(crate) fn classify(contour: &[ContourPoint], vertices: &[u32]) -> Vec<Segment> {

@@ -104,13 +104,27 @@ pub struct MaterialPoint {
 
 /// The membrane of Sec. II B in one state of the packing: the boundary contour, the contour
 /// points the membrane touches (its vertices, counter-clockwise, the first is the contour's start
-/// at the lowest vertex) and its segments with their A/B types.
+/// at the lowest vertex), and the polygon of material points that carries the loads — its nodes
+/// and segments with their A/B types.
+///
+/// # Nodes: the loaded polygon is made of material points
+/// Each membrane vertex is a node: a material point of the particle it belongs to. An A segment
+/// lies along an edge of one particle p, but its end can be a crossing point that belongs to the
+/// next particle q (the walk switches to q there). That end is then a second node, the same point
+/// as a material point of p, followed by a B segment of zero length (at the build) to the node
+/// on q. So every A segment has both ends on its particle and every B segment its ends on the
+/// particles that receive them, and the loads of a pressure p are exactly −p ∂A/∂(node) of the
+/// polygon of nodes: they do the work −p dA and no other, whatever the particles do until the
+/// next rebuild (tests/membrane_work_cycle.rs). At the build the loads are the paper's.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Membrane {
     contour: Contour,
     /// Contour indices of the membrane vertices, strictly increasing, starting at 0.
     vertices: Vec<u32>,
-    /// `segments[a]` joins membrane vertex `a` to vertex `a + 1` (the last one back to vertex 0).
+    /// The loaded polygon's nodes, counter-clockwise, and where they were at the build.
+    nodes: Vec<MaterialPoint>,
+    node_positions: Vec<Point>,
+    /// `segments[a]` joins node `a` to node `a + 1` (the last one back to node 0).
     segments: Vec<Segment>,
     theta_th: Real,
 }
@@ -150,10 +164,14 @@ impl Membrane {
                 particle: contour.points()[0].particle,
             },
         )?;
-        let segments = forces::classify(contour.points(), &vertices);
+        let spans = forces::classify(contour.points(), &vertices);
+        let (nodes, node_positions, segments) =
+            forces::nodes(contour.points(), &spans, world_from_body);
         Ok(Membrane {
             contour,
             vertices,
+            nodes,
+            node_positions,
             segments,
             theta_th,
         })
@@ -169,17 +187,26 @@ impl Membrane {
         &self.vertices
     }
 
-    /// Number of membrane vertices (= number of segments).
+    /// World positions of the membrane vertices m_1, m_2, … in the state it was built in.
+    pub fn vertex_positions(&self) -> Vec<Point> {
+        self.vertices
+            .iter()
+            .map(|&i| self.contour.points()[i as usize].pos)
+            .collect()
+    }
+
+    /// Number of nodes of the loaded polygon (= number of segments): the membrane vertices and
+    /// the second nodes at the ends of A segments (see [`Membrane`]).
     pub fn len(&self) -> usize {
-        self.vertices.len()
+        self.nodes.len()
     }
 
     /// Always false: a membrane has at least three vertices.
     pub fn is_empty(&self) -> bool {
-        self.vertices.is_empty()
+        self.nodes.is_empty()
     }
 
-    /// The segments m_a m_{a+1}, with their A/B types.
+    /// The segments from node a to node a + 1, with their A/B types.
     pub fn segments(&self) -> &[Segment] {
         &self.segments
     }
@@ -194,33 +221,26 @@ impl Membrane {
         &self.contour.points()[self.vertices[a] as usize]
     }
 
-    /// World positions of the membrane vertices in the state it was built in, counter-clockwise.
+    /// World positions of the nodes in the state the membrane was built in, counter-clockwise.
     pub fn points(&self) -> Vec<Point> {
-        (0..self.len()).map(|a| self.vertex(a).pos).collect()
+        self.node_positions.clone()
     }
 
-    /// The membrane vertices as material points (owner particle, body-frame position), in order.
+    /// The nodes as material points (owner particle, body-frame position), in order.
     pub fn material_points(&self) -> Vec<MaterialPoint> {
-        (0..self.len())
-            .map(|a| {
-                let c = self.vertex(a);
-                MaterialPoint {
-                    particle: c.particle,
-                    body: c.body,
-                }
-            })
-            .collect()
+        self.nodes.clone()
     }
 
-    /// Places the membrane's material points with the particle poses `world_from_body` (any
-    /// state of the same packing) into `out` (cleared first): each vertex moves rigidly with its
-    /// particle. Panics if a pose is missing.
+    /// Places the nodes with the particle poses `world_from_body` (any state of the same
+    /// packing) into `out` (cleared first): each moves rigidly with its particle. Panics if a
+    /// pose is missing.
     pub fn place(&self, world_from_body: &[Isometry], out: &mut Vec<Point>) {
         out.clear();
-        out.extend((0..self.len()).map(|a| {
-            let c = self.vertex(a);
-            world_from_body[c.particle as usize] * c.body
-        }));
+        out.extend(
+            self.nodes
+                .iter()
+                .map(|n| world_from_body[n.particle as usize] * n.body),
+        );
     }
 
     /// The average displacement gradient (DESIGN.md §3) of the membrane's material points between

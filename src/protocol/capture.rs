@@ -107,9 +107,10 @@ pub fn membrane_frame(run: &Run<'_>) -> Option<proto::Membrane> {
         ..Default::default()
     };
     let reference = run.loading.reference_points();
+    let nodes = mem.material_points();
     let (s1, s3) = (run.loading.s1, run.loading.s3);
     for (a, seg) in mem.segments().iter().enumerate() {
-        let c = mem.vertex(a);
+        let c = &nodes[a];
         m.x.push(pts[a].x);
         m.y.push(pts[a].y);
         m.particle.push(c.particle);
