@@ -90,7 +90,7 @@ fn lowering_the_threshold_only_adds_points() {
             }
             // Every membrane point is a contour point, on its own particle's boundary.
             let contour = m.contour().positions();
-            for (a, p) in m.points().iter().enumerate() {
+            for (a, p) in m.vertex_positions().iter().enumerate() {
                 assert_eq!(*p, contour[set[a] as usize]);
                 let owner = m.vertex(a).particle;
                 assert!(
@@ -118,7 +118,7 @@ fn the_membrane_encloses_the_contour_at_the_default_threshold() {
         let contour_area = shoelace(&m.contour().positions());
         assert!(shoelace(&m.points()) >= contour_area - 1e-9, "{name}");
         let all = packing.membrane(0.0);
-        assert_eq!(all.len(), all.contour().len(), "{name}");
+        assert_eq!(all.vertex_indices().len(), all.contour().len(), "{name}");
     }
 }
 
