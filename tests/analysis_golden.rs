@@ -27,6 +27,13 @@ fn golden_recording_replays_bitwise() {
         (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
         "{c:?}"
     );
+    // Sliding and near-cap contacts (issue 15): the live counts in /state equal those counted
+    // from the recorded contacts of the same step with the recorded scene's contact law, and the
+    // ramps do slide contacts (the stages dissipate by sliding).
+    assert!(c.friction_states >= 2, "{c:?}");
+    assert_eq!(c.friction_mismatches, 0, "{c:?}");
+    assert!(a.states.iter().any(|s| s.sliding_live > 0));
+    assert!(a.states.iter().all(|s| s.near_cap_live >= s.sliding_live));
     // Strain increments between relaxed states, measured on the earlier state's membrane, agree
     // with the difference of the strains since t = 0 (another membrane, another reference) to
     // first order in the strain.

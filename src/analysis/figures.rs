@@ -206,6 +206,48 @@ pub fn coordination_figure(
     Some(plot::write_grid(&[left, right], 2, stem))
 }
 
+/// Where the plasticity goes (issue 15, `docs/probe.md`): the sliding and near-cap contacts
+/// against time, and the share of the external work that sliding has dissipated.
+pub fn friction_figure(
+    a: &RecordingAnalysis,
+    stem: &Path,
+) -> Option<Result<[PathBuf; 2], PlotError>> {
+    if a.states.len() < 2 {
+        return None;
+    }
+    let series = |f: &dyn Fn(&super::state::StateAnalysis) -> f64| {
+        a.states.iter().map(|s| (s.time, f(s))).collect::<Vec<_>>()
+    };
+    let left = Chart::new("friction at the Coulomb cap", "t / t0", "contacts")
+        .with_series(Series::new(
+            "sliding",
+            series(&|s| s.sliding_live as f64),
+            Style::Line,
+        ))
+        .with_series(Series::new(
+            "near the cap (margin < 1e-4)",
+            series(&|s| s.near_cap_live as f64),
+            Style::Dashed,
+        ));
+    let right = Chart::new(
+        "sliding dissipation",
+        "t / t0",
+        "dissipated / external work",
+    )
+    .with_series(Series::new(
+        "sliding",
+        series(&|s| {
+            if s.external_work != 0.0 {
+                s.dissipated_sliding / s.external_work
+            } else {
+                0.0
+            }
+        }),
+        Style::Line,
+    ));
+    Some(plot::write_grid(&[left, right], 2, stem))
+}
+
 /// N(φ) as a polar curve (x = N(φ) sin φ, y = N(φ) cos φ: φ from the vertical), with Eq. (14).
 pub fn fabric_figure(f: &Fabric, n0: f64, stem: &Path) -> Result<[PathBuf; 2], PlotError> {
     let polar = |phi: f64, r: f64| (r * phi.sin(), r * phi.cos());
@@ -265,6 +307,9 @@ pub fn write_all(a: &RecordingAnalysis, dir: &Path) -> Result<Vec<PathBuf>, Plot
         out.extend(failure_figure(s, &dir.join("fig8_failure_surface"))?);
     }
     if let Some(r) = coordination_figure(a, &dir.join("fig9_coordination")) {
+        out.extend(r?);
+    }
+    if let Some(r) = friction_figure(a, &dir.join("friction")) {
         out.extend(r?);
     }
     if let Some(f) = a.states.iter().rev().find_map(|s| s.fabric.as_ref()) {

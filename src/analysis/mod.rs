@@ -8,6 +8,7 @@ pub mod fabric;
 pub mod failure;
 pub mod figures;
 pub mod fit;
+pub mod friction;
 pub mod plot;
 pub mod probe;
 pub mod recording;

@@ -4,13 +4,16 @@
 
 use serde::Serialize;
 
+use crate::contact::law::ContactParameters;
 use crate::record::{Frame, RecordError, Recording, proto, topic};
+use crate::scene::Scene;
 
 use super::envelope::{Envelope, EnvelopeAnalysis};
 use super::fabric::tiling_coordination;
 use super::failure::{
     Diagnosis, FailureLocalization, FailureSurface, TrialRow, surface, trial_rows,
 };
+use super::friction::{ProbeFriction, probe_friction};
 use super::probe::{Increment, ProbeDataError, envelope};
 use super::replay::strain_increment;
 use super::state::{StateAnalysis, analyse_state};
@@ -80,6 +83,8 @@ pub struct RecordingAnalysis {
     #[serde(skip)]
     pub increments: Vec<Increment>,
     pub failure: Option<FailureSurface>,
+    /// The friction of every probe state (sliding and near-cap contacts, margins).
+    pub probe_friction: Vec<ProbeFriction>,
     /// Every failure trial with its diagnostic, and where the failed ones' motion was.
     pub failure_trials: Vec<TrialRow>,
     pub failure_localization: Option<FailureLocalization>,
@@ -94,6 +99,7 @@ pub struct RecordingAnalysis {
 /// Reads and analyses `path`.
 pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisError> {
     let rec = Recording::open(path)?;
+    let law = contact_law(&rec);
     let topics = [
         topic::SAMPLE,
         topic::PARTICLES,
@@ -137,7 +143,16 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
                 let p = particles.as_ref().filter(|p| p.step == s.step);
                 let c = contacts.as_ref().filter(|c| c.step == s.step);
                 let m = membrane.as_ref().filter(|m| m.step == s.step);
-                states.push(analyse_state(&s, smp, n0, p, c, m, NORMAL_BINS));
+                states.push(analyse_state(
+                    &s,
+                    smp,
+                    n0,
+                    p,
+                    c,
+                    m,
+                    law.as_ref(),
+                    NORMAL_BINS,
+                ));
                 if let (true, Some(p), Some(m)) = (s.relaxed, p, m) {
                     relaxed.push((s.clone(), p.clone(), m.clone()));
                 }
@@ -209,8 +224,13 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
             }
         })
         .collect();
+    let probe_friction = law
+        .as_ref()
+        .map(|l| probe_friction(&probe_states, l))
+        .unwrap_or_default();
     Ok(RecordingAnalysis {
         increments_between_states,
+        probe_friction,
         path: path.display().to_string(),
         k_n_mpa: k_n,
         particles: sample.x.len(),
@@ -227,4 +247,12 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
         missing,
         truncated: rec.truncation().map(|t| t.to_string()),
     })
+}
+
+/// The recording's contact law, from the scene in its run metadata (None for a recording
+/// without one: then margins are not counted).
+fn contact_law(rec: &Recording) -> Option<ContactParameters> {
+    let text = rec.run_metadata()?.get("resolved_config")?;
+    let scene = Scene::from_toml_str(text, "<recording>").ok()?;
+    Some(scene.engine_config().contact)
 }

@@ -4,6 +4,7 @@
 use std::fmt::Write as _;
 
 use super::envelope::EnvelopeAnalysis;
+use super::recording::RecordingAnalysis;
 
 /// Degrees of an angle in radians.
 pub fn deg(rad: f64) -> f64 {
@@ -89,6 +90,51 @@ pub fn envelope_summary(a: &EnvelopeAnalysis, k_n: f64) -> String {
     }
     for (k, why) in &a.incomplete {
         let _ = writeln!(t, "direction {k} incomplete: {why}");
+    }
+    t
+}
+
+/// Where the friction is at each relaxed state and in the probe's states: how many contacts
+/// slide or sit near the Coulomb cap, and the sliding dissipation against the external work
+/// (what decides whether a probe has a plastic part; see `docs/probe.md`). Empty when the
+/// recording has neither.
+pub fn friction_summary(a: &RecordingAnalysis) -> String {
+    let mut t = String::new();
+    for s in a.states.iter().filter(|s| s.relaxed) {
+        let share = if s.external_work != 0.0 {
+            format!(
+                "; sliding has dissipated {:.1} % of the external work",
+                100.0 * s.dissipated_sliding / s.external_work
+            )
+        } else {
+            String::new()
+        };
+        let margins = s.friction_replayed.map_or(String::new(), |f| {
+            format!(
+                "; margin 1 − ζ|ξ|/(μδ) below 1e-3: {}, below 1e-2: {} of {} contacts",
+                f.below[4], f.below[5], f.contacts
+            )
+        });
+        let _ = writeln!(
+            t,
+            "friction relaxed after {} (t = {:.3}): {} sliding, {} near the cap (margin < 1e-4){margins}{share}",
+            s.stage_name, s.time, s.sliding_live, s.near_cap_live
+        );
+    }
+    for phase in ["base", "loaded", "unloaded"] {
+        let near: Vec<usize> = a
+            .probe_friction
+            .iter()
+            .filter(|p| p.phase == phase)
+            .map(|p| p.counts.near_cap)
+            .collect();
+        if let (Some(lo), Some(hi)) = (near.iter().min(), near.iter().max()) {
+            let _ = writeln!(
+                t,
+                "friction in the probe's {phase} states ({}): {lo}–{hi} contacts near the cap",
+                near.len()
+            );
+        }
     }
     t
 }

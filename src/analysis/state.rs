@@ -9,11 +9,13 @@
 use nalgebra::Matrix2;
 use serde::Serialize;
 
+use crate::contact::law::ContactParameters;
 use crate::math::{Isometry, Point, Real, Vector, rot_ccw};
 use crate::membrane::{average_displacement_gradient, enclosed_area, extents};
 use crate::record::proto;
 
 use super::fabric::{Fabric, damage, fabric};
+use super::friction::{FrictionCounts, friction_counts};
 use super::replay::material_points;
 
 /// The membrane's points of a recorded membrane frame.
@@ -144,6 +146,15 @@ pub struct StateAnalysis {
     /// Kinetic energy (translation, rotation), live and replayed from the particle velocities.
     pub kinetic_live: (Real, Real),
     pub kinetic_replayed: Option<(Real, Real)>,
+    /// Contacts sliding at the Coulomb cap and near it, as recorded live, and counted from the
+    /// recorded contacts of this step (with the recording's contact law) with the margins'
+    /// histogram.
+    pub sliding_live: u32,
+    pub near_cap_live: u32,
+    pub friction_replayed: Option<FrictionCounts>,
+    /// Energy dissipated by sliding since t = 0 and external work, as recorded live.
+    pub dissipated_sliding: Real,
+    pub external_work: Real,
 }
 
 /// Analyses one `/state` message with whatever raw frames of the same step there are.
@@ -154,6 +165,7 @@ pub fn analyse_state(
     particles: Option<&proto::Particles>,
     contacts: Option<&proto::Contacts>,
     membrane: Option<&proto::Membrane>,
+    law: Option<&ContactParameters>,
     bins: usize,
 ) -> StateAnalysis {
     let n = sample.x.len();
@@ -200,5 +212,10 @@ pub fn analyse_state(
         }),
         kinetic_live: (state.kinetic_translation, state.kinetic_rotation),
         kinetic_replayed: particles.map(|p| kinetic_energy(sample, p)),
+        sliding_live: state.contacts_sliding,
+        near_cap_live: state.contacts_near_cap,
+        friction_replayed: contacts.zip(law).map(|(c, p)| friction_counts(c, p)),
+        dissipated_sliding: state.dissipated_sliding,
+        external_work: state.external_work,
     }
 }

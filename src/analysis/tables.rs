@@ -10,6 +10,7 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use super::failure::Diagnosis;
+use super::friction::{FrictionCounts, MARGIN_THRESHOLDS};
 use super::recording::RecordingAnalysis;
 
 /// One row per recorded state.
@@ -18,7 +19,8 @@ pub fn states_csv(a: &RecordingAnalysis) -> String {
     let mut t = String::from(
         "step,time,stage,stage_name,relaxed,sigma1_mpa,sigma3_mpa,p_mpa,q_mpa,q_over_p,eps1_compressive,eps3_compressive,\
          coordination,damage,love_sigma1_mpa,love_sigma3_mpa,love_xy_mpa,void_ratio,\
-         fabric_phi0_deg,fabric_b_over_a,eq14_amplitude\n",
+         fabric_phi0_deg,fabric_b_over_a,eq14_amplitude,contacts_sliding,contacts_near_cap,\
+         dissipated_sliding_over_work\n",
     );
     for s in &a.states {
         let (phi0, ba, amp) = s
@@ -29,7 +31,7 @@ pub fn states_csv(a: &RecordingAnalysis) -> String {
             });
         let _ = writeln!(
             t,
-            "{},{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             s.step,
             s.time,
             s.stage,
@@ -50,10 +52,62 @@ pub fn states_csv(a: &RecordingAnalysis) -> String {
             s.void_ratio_live,
             phi0,
             ba,
-            amp
+            amp,
+            s.sliding_live,
+            s.near_cap_live,
+            if s.external_work != 0.0 {
+                s.dissipated_sliding / s.external_work
+            } else {
+                f64::NAN
+            }
         );
     }
     t
+}
+
+/// One row per state whose contacts were recorded (`/state` with `/contacts` of its step, and
+/// every probe state): contacts, sliding, near the cap, and the margins' histogram.
+pub fn friction_csv(a: &RecordingAnalysis) -> Option<String> {
+    let mut t = String::from(
+        "source,step,time,stage_or_direction,theta_deg,phase,relaxed,contacts,sliding,near_cap",
+    );
+    for m in MARGIN_THRESHOLDS {
+        let _ = write!(t, ",margin_below_{m:e}");
+    }
+    t.push('\n');
+    let row = |t: &mut String, head: String, f: &FrictionCounts| {
+        let _ = write!(t, "{head},{},{},{}", f.contacts, f.sliding, f.near_cap);
+        for n in f.below {
+            let _ = write!(t, ",{n}");
+        }
+        t.push('\n');
+    };
+    let mut rows = 0;
+    for s in &a.states {
+        if let Some(f) = &s.friction_replayed {
+            row(
+                &mut t,
+                format!(
+                    "state,{},{},\"{}\",,,{}",
+                    s.step,
+                    s.time,
+                    s.stage_name.replace('"', "'"),
+                    s.relaxed
+                ),
+                f,
+            );
+            rows += 1;
+        }
+    }
+    for p in &a.probe_friction {
+        row(
+            &mut t,
+            format!("probe,,,{},{},{},true", p.direction, p.theta_deg, p.phase),
+            &p.counts,
+        );
+        rows += 1;
+    }
+    (rows > 0).then_some(t)
 }
 
 /// One row per probe direction: dσ, dε, dε^p, dε^e and the plastic profiles.
@@ -234,6 +288,10 @@ pub struct ReplayCheck {
     pub extents: f64,
     pub kinetic_states: usize,
     pub kinetic: f64,
+    /// States whose recorded contacts were counted for friction, and how many of them disagree
+    /// with the live sliding or near-cap count (0: the counts replay exactly).
+    pub friction_states: usize,
+    pub friction_mismatches: usize,
 }
 
 /// Compares every replayed quantity with the live one.
@@ -277,6 +335,12 @@ pub fn replay_check(a: &RecordingAnalysis) -> ReplayCheck {
             c.kinetic = c
                 .kinetic
                 .max(rel((t - lt).abs().max((r - lr).abs()), scale));
+        }
+        if let Some(f) = s.friction_replayed {
+            c.friction_states += 1;
+            if f.sliding != s.sliding_live as usize || f.near_cap != s.near_cap_live as usize {
+                c.friction_mismatches += 1;
+            }
         }
         if let Some(n) = s.coordination_replayed {
             c.coordination_states += 1;

@@ -53,6 +53,13 @@ pub fn summary(a: &RecordingAnalysis) -> String {
         c.love, c.love_states, c.gradient, c.gradient_states, c.extents, c.coordination,
         c.coordination_states, c.void_ratio, c.kinetic, c.kinetic_states, c.increment, c.increments
     ));
+    if c.friction_states > 0 {
+        t.push_str(&format!(
+            "sliding and near-cap contacts replayed from /contacts: {} states, {} differ from the live counts\n",
+            c.friction_states, c.friction_mismatches
+        ));
+    }
+    t.push_str(&report::friction_summary(a));
     if let Some(p) = &a.probe {
         t.push_str(&report::envelope_summary(p, a.k_n_mpa));
     }
@@ -134,6 +141,9 @@ pub fn run(args: &AnalyzeArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         write(&dir.join("increments.csv"), &tables::increments_csv(&a))?;
         if let Some(csv) = tables::envelope_csv(&a) {
             write(&dir.join("envelope.csv"), &csv)?;
+        }
+        if let Some(csv) = tables::friction_csv(&a) {
+            write(&dir.join("friction.csv"), &csv)?;
         }
         if let Some(csv) = tables::failure_csv(&a) {
             write(&dir.join("failure.csv"), &csv)?;

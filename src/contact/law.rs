@@ -151,6 +151,20 @@ pub fn contact_force(
     )
 }
 
+/// The friction margin of a contact, 1 − ζ|ξ|/(μδ): 0 at the Coulomb cap (sliding, or stuck
+/// exactly at the cap), 1 for an unloaded spring. `None` when the contact carries no friction
+/// (δ ≤ 0, or μ or ζ zero). A probe of |dσ| changes a contact's forces by about |dσ|/p of
+/// themselves, so only contacts with a margin below that can slide in it: the margin is what
+/// decides whether a small increment has a plastic part (Sec. III B).
+#[inline]
+pub fn friction_margin(delta: Real, xi: Real, p: &ContactParameters) -> Option<Real> {
+    (p.has_friction() && delta > 0.0).then(|| 1.0 - p.zeta * xi.abs() / (p.mu * delta))
+}
+
+/// The margin below which [`friction_margin`] counts a contact as near the cap: the default
+/// probe's |dσ|/p (Sec. III B: 10⁻⁴).
+pub const NEAR_CAP_MARGIN: Real = 1e-4;
+
 /// Reduced mass m* = (1/m_i + 1/m_j)⁻¹ from inverse masses (0 for a fixed body). Two fixed
 /// bodies get m* = 0: neither moves, and their dashpot must not produce an infinite force.
 #[inline]
@@ -214,6 +228,19 @@ mod tests {
         }
         assert!(slid);
         assert!((p.zeta * h.xi - p.mu * ov.delta).abs() < 1e-15);
+    }
+
+    #[test]
+    fn friction_margin_is_zero_at_the_cap_and_one_unloaded() {
+        let p = ContactParameters::default();
+        let delta = 0.01;
+        let cap = p.mu * delta / p.zeta;
+        assert_eq!(friction_margin(delta, 0.0, &p), Some(1.0));
+        assert!(friction_margin(delta, -cap, &p).unwrap().abs() < 1e-15);
+        assert!((friction_margin(delta, 0.5 * cap, &p).unwrap() - 0.5).abs() < 1e-15);
+        assert_eq!(friction_margin(0.0, 0.0, &p), None);
+        let frictionless = ContactParameters { mu: 0.0, ..p };
+        assert_eq!(friction_margin(delta, 0.0, &frictionless), None);
     }
 
     #[test]

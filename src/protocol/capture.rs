@@ -161,6 +161,8 @@ pub fn state_frame(run: &Run<'_>, m: &Measurement, relaxed: bool) -> proto::Samp
         area: m.area,
         coordination: m.coordination,
         contacts: m.contacts as u32,
+        contacts_sliding: m.mobilization.sliding as u32,
+        contacts_near_cap: m.mobilization.near_cap as u32,
         void_ratio: m.void_ratio,
         unbalanced: m.unbalanced,
         relaxed,

@@ -3,6 +3,7 @@
 
 use nalgebra::Matrix2;
 
+use crate::contact::law::{ContactParameters, NEAR_CAP_MARGIN, friction_margin};
 use crate::dynamics::{Contact, Particles, PointLoad};
 use crate::math::{Real, Vector};
 
@@ -67,4 +68,32 @@ pub fn unbalanced_force_ratio(
         .map(|k| net_force[k].norm())
         .fold(0.0, Real::max);
     worst / mean
+}
+
+/// How much of the packing's friction is mobilised: where the plasticity of an increment can
+/// come from (Sec. III B).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Mobilization {
+    /// Contacts whose spring slid at the Coulomb cap in the last step.
+    pub sliding: usize,
+    /// Contacts with a friction margin 1 − ζ|ξ|/(μδ) below [`NEAR_CAP_MARGIN`] (the sliding ones
+    /// included, and those stuck at or just under the cap).
+    pub near_cap: usize,
+}
+
+/// Counts the sliding and near-cap contacts.
+pub fn mobilization(contacts: &[Contact], p: &ContactParameters) -> Mobilization {
+    let mut m = Mobilization::default();
+    for c in contacts {
+        if c.force.sliding {
+            m.sliding += 1;
+        }
+        let near = c.force.sliding
+            || friction_margin(c.overlap.delta, c.history.xi, p)
+                .is_some_and(|x| x < NEAR_CAP_MARGIN);
+        if near {
+            m.near_cap += 1;
+        }
+    }
+    m
 }

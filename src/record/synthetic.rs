@@ -178,6 +178,8 @@ impl Synthetic {
             area: 100.0 - r(),
             coordination: 4.0 + r(),
             contacts: 200,
+            contacts_sliding: 20,
+            contacts_near_cap: 25,
             void_ratio: 0.01 + r(),
             unbalanced: r(),
             kinetic_translation: r(),
