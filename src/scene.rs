@@ -33,6 +33,7 @@
 //! skin = 0.05                 # neighbour-list margin, units of ℓ0 (> 0)
 //! max_overlap_fraction = 0.1  # overlap area / smaller polygon area that stops a run (0 < f ≤ 1)
 //! membrane_interval = 200     # steps between membrane rebuilds  (≥ 1)
+//! ramp = "linear"             # "linear" | "smooth" (rate zero at both ends), every ramp
 //!
 //! [numerics.relaxation]       # when "the sample is allowed to relax" has finished
 //! force_tolerance = 1e-2      # largest unbalanced force / mean contact force (> 0)
@@ -116,6 +117,7 @@ use serde::{Deserialize, Serialize};
 use crate::contact::law::ContactParameters;
 use crate::dynamics::{EngineConfig, IntegratorKind};
 use crate::math::Real;
+use crate::protocol::ramp::RampProfile;
 use crate::sample::{MAX_CELLS, SampleSpec};
 
 /// Largest stress a scene may apply, as a fraction of k_n, unless
@@ -207,6 +209,8 @@ pub struct Numerics {
     pub max_overlap_fraction: Real,
     /// Steps between rebuilds of the membrane.
     pub membrane_interval: u32,
+    /// How every ramp goes from its start to its target.
+    pub ramp: RampProfile,
     pub relaxation: Relaxation,
 }
 
@@ -219,6 +223,7 @@ impl Default for Numerics {
             skin: engine.skin,
             max_overlap_fraction: engine.max_overlap_fraction,
             membrane_interval: 200,
+            ramp: RampProfile::Linear,
             relaxation: Relaxation::default(),
         }
     }
@@ -645,6 +650,7 @@ impl Scene {
                 skin: n.skin,
                 max_overlap_fraction: n.max_overlap_fraction,
                 membrane_interval: i64::from(n.membrane_interval),
+                ramp: n.ramp,
                 relaxation: RawRelaxation {
                     force_tolerance: r.force_tolerance,
                     kinetic_tolerance: r.kinetic_tolerance,
@@ -893,6 +899,7 @@ struct RawNumerics {
     skin: f64,
     max_overlap_fraction: f64,
     membrane_interval: i64,
+    ramp: RampProfile,
     relaxation: RawRelaxation,
 }
 
@@ -905,6 +912,7 @@ impl Default for RawNumerics {
             skin: n.skin,
             max_overlap_fraction: n.max_overlap_fraction,
             membrane_interval: i64::from(n.membrane_interval),
+            ramp: n.ramp,
             relaxation: RawRelaxation::default(),
         }
     }
@@ -1563,6 +1571,7 @@ fn validate_numerics(check: &mut Checker, raw: &RawNumerics) -> Numerics {
             raw.membrane_interval,
             &format!("1 ≤ membrane_interval ≤ {} steps", u32::MAX),
         ),
+        ramp: raw.ramp,
         relaxation: Relaxation {
             force_tolerance: check.positive(
                 "numerics.relaxation.force_tolerance",

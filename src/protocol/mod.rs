@@ -8,6 +8,7 @@ pub mod failure;
 pub mod loading;
 pub mod measure;
 pub mod probe;
+pub mod ramp;
 pub mod runner;
 
 pub use loading::MembraneLoading;

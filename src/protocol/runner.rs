@@ -14,7 +14,9 @@ use crate::scene::{Scene, Stage};
 
 use super::diagnostic::{KineticCheck, diagnostic, kinetic_rate, localization, particle_kinetic};
 use super::loading::MembraneLoading;
-use super::measure::{coordination, love_stress, unbalanced_force_ratio, void_ratio};
+use super::measure::{
+    Mobilization, coordination, love_stress, mobilization, unbalanced_force_ratio, void_ratio,
+};
 
 /// A particle off the membrane at this many consecutive relaxation checks has left the packing:
 /// a contact that opens for a moment during a rearrangement closes again within one or two.
@@ -63,6 +65,8 @@ pub struct Measurement {
     pub unbalanced: Real,
     pub ledger: EnergyLedger,
     pub contacts: usize,
+    /// Sliding and near-cap contacts.
+    pub mobilization: Mobilization,
 }
 
 impl Measurement {
@@ -270,6 +274,7 @@ impl<'s> Run<'s> {
             unbalanced: unbalanced_force_ratio(p, net, e.contacts()),
             ledger: *e.ledger(),
             contacts: e.contacts().len(),
+            mobilization: mobilization(e.contacts(), &e.config.contact),
         }
     }
 
@@ -369,6 +374,7 @@ impl<'s> Run<'s> {
         let k = self.cursor.as_ref().expect("a stage in progress").stage;
         let stage = &self.scene.stages[k];
         let relax = &self.scene.numerics.relaxation;
+        let profile = self.scene.numerics.ramp;
         let started = Instant::now();
         let dt = self.engine.dt();
         let ramp_steps = (stage.ramp_time / dt).ceil() as u64;
@@ -388,7 +394,7 @@ impl<'s> Run<'s> {
             let n = c.n;
             let ramping = n <= ramp_steps;
             let f = if ramping {
-                n as Real / ramp_steps as Real
+                profile.fraction(n as Real / ramp_steps as Real)
             } else {
                 1.0
             };
