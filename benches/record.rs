@@ -63,7 +63,7 @@ fn record(c: &mut Criterion) {
             (
                 "write zstd, 1 worker",
                 WriterOptions {
-                    compression_threads: 1,
+                    workers: 1,
                     ..WriterOptions::default()
                 },
             ),

@@ -79,6 +79,11 @@
 //! membrane = "every 250 steps"
 //! state = "every 100 steps"
 //! checkpoint = "relaxed"
+//! compression = "zstd 1"      # "zstd N" (−7 ≤ N ≤ 22, N ≠ 0; "zstd" = "zstd 3") | "lz4" | "none"
+//! chunk_kib = 1024            # chunk size before compression, KiB (16 ≤ n ≤ 65536)
+//! buffer_mib = 256            # what the recorder may hold in memory, MiB (≥ 4 chunks, ≤ 65536)
+//! drop_when_behind = []       # topics dropped, not waited for, when the disk is behind:
+//!                             # "particles", "contacts", "membrane", "state" (default: none)
 //! ```
 //!
 //! Stage kinds and the stress keys they require (MPa, compression positive, axis 1 vertical):
@@ -116,6 +121,7 @@ use serde::{Deserialize, Serialize};
 use crate::contact::law::ContactParameters;
 use crate::dynamics::{EngineConfig, IntegratorKind};
 use crate::math::Real;
+use crate::record::Compression;
 use crate::sample::{MAX_CELLS, SampleSpec};
 
 /// Largest stress a scene may apply, as a fraction of k_n, unless
@@ -320,7 +326,7 @@ impl TopicPolicy {
     /// Whether step `step` is recorded by the periodic part of the policy.
     #[inline]
     pub fn at_step(&self, step: u64) -> bool {
-        matches!(self, TopicPolicy::Every(n) if step % n == 0)
+        matches!(self, TopicPolicy::Every(n) if step.is_multiple_of(*n))
     }
 
     /// Whether stage ends and relaxed states are recorded.
@@ -357,6 +363,8 @@ impl TopicPolicy {
 }
 
 /// What the recording holds (DESIGN.md §4): one policy per topic. Events are always recorded.
+/// And how it is written: compression, chunk size, memory, and what happens when the disk is
+/// slower than the engine (docs/recording.md).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Recording {
     /// File name of the recording inside the output directory (default "run.mcap").
@@ -367,6 +375,22 @@ pub struct Recording {
     pub state: TopicPolicy,
     /// Checkpoints: `relaxed` writes one at every stage end.
     pub checkpoint: TopicPolicy,
+    pub compression: Compression,
+    /// Chunk size before compression, KiB (16 ..= 65536).
+    pub chunk_kib: u32,
+    /// The recorder's memory bound, MiB (1 ..= 65536, at least 4 chunks).
+    pub buffer_mib: u32,
+    /// Topics (of [`Recording::DROPPABLE`], without the slash) whose frames are dropped, and
+    /// recorded as gaps, rather than waited for when the recording is behind. Empty: lossless.
+    pub drop_when_behind: Vec<String>,
+}
+
+impl Recording {
+    /// The topics a scene may let the recorder drop: the periodic ones. Events, checkpoints and
+    /// the sample are never dropped.
+    pub const DROPPABLE: [&str; 4] = ["particles", "contacts", "membrane", "state"];
+    pub const CHUNK_KIB: std::ops::RangeInclusive<u32> = 16..=65536;
+    pub const BUFFER_MIB: std::ops::RangeInclusive<u32> = 1..=65536;
 }
 
 impl Default for Recording {
@@ -380,6 +404,10 @@ impl Default for Recording {
             membrane: TopicPolicy::Every(250),
             state: TopicPolicy::Every(100),
             checkpoint: TopicPolicy::Relaxed,
+            compression: Compression::DEFAULT,
+            chunk_kib: 1024,
+            buffer_mib: 256,
+            drop_when_behind: Vec::new(),
         }
     }
 }
@@ -668,6 +696,10 @@ impl Scene {
                 membrane: Some(self.recording.membrane.spelling()),
                 state: Some(self.recording.state.spelling()),
                 checkpoint: Some(self.recording.checkpoint.spelling()),
+                compression: Some(self.recording.compression.spelling()),
+                chunk_kib: Some(i64::from(self.recording.chunk_kib)),
+                buffer_mib: Some(i64::from(self.recording.buffer_mib)),
+                drop_when_behind: Some(self.recording.drop_when_behind.clone()),
             },
             probe: self.probe.map(|p| RawProbe {
                 directions: i64::from(p.directions),
@@ -1095,6 +1127,14 @@ struct RawRecording {
     state: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     checkpoint: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    compression: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    chunk_kib: Option<i64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    buffer_mib: Option<i64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    drop_when_behind: Option<Vec<String>>,
 }
 
 fn validate_recording(check: &mut Checker, raw: &RawRecording) -> Recording {
@@ -1104,8 +1144,8 @@ fn validate_recording(check: &mut Checker, raw: &RawRecording) -> Recording {
             None => default,
             Some(text) => TopicPolicy::parse(text).unwrap_or_else(|| {
                 check.push(
-                    &format!("recording.{key}"),
-                    &format!("{text:?}"),
+                    format!("recording.{key}"),
+                    format!("{text:?}"),
                     "\"off\", \"relaxed\", \"every step\" or \"every N steps\" with N ≥ 1",
                 );
                 default
@@ -1116,7 +1156,7 @@ fn validate_recording(check: &mut Checker, raw: &RawRecording) -> Recording {
         Some(f) if f.trim().is_empty() || f.contains('/') => {
             check.push(
                 "recording.file",
-                &format!("{f:?}"),
+                format!("{f:?}"),
                 "a non-empty file name (no directory)",
             );
             d.file.clone()
@@ -1124,8 +1164,92 @@ fn validate_recording(check: &mut Checker, raw: &RawRecording) -> Recording {
         Some(f) => f.clone(),
         None => d.file.clone(),
     };
+    let compression = match &raw.compression {
+        None => d.compression,
+        Some(text) => Compression::parse(text).unwrap_or_else(|| {
+            check.push(
+                "recording.compression",
+                format!("{text:?}"),
+                format!(
+                    "\"zstd N\" with {} ≤ N ≤ {}, N ≠ 0 (\"zstd\" is \"zstd 3\"), \"lz4\" or \"none\"",
+                    Compression::ZSTD_LEVELS.start(),
+                    Compression::ZSTD_LEVELS.end()
+                ),
+            );
+            d.compression
+        }),
+    };
+    let within = |check: &mut Checker,
+                  key: &str,
+                  value: Option<i64>,
+                  range: &std::ops::RangeInclusive<u32>,
+                  default: u32,
+                  unit: &str| {
+        match value {
+            None => default,
+            Some(v) => match u32::try_from(v) {
+                Ok(v) if range.contains(&v) => v,
+                _ => {
+                    check.push(
+                        format!("recording.{key}"),
+                        v.to_string(),
+                        format!("{} ≤ {key} ≤ {} ({unit})", range.start(), range.end()),
+                    );
+                    default
+                }
+            },
+        }
+    };
+    let chunk_kib = within(
+        check,
+        "chunk_kib",
+        raw.chunk_kib,
+        &Recording::CHUNK_KIB,
+        d.chunk_kib,
+        "KiB",
+    );
+    let buffer_mib = within(
+        check,
+        "buffer_mib",
+        raw.buffer_mib,
+        &Recording::BUFFER_MIB,
+        d.buffer_mib,
+        "MiB",
+    );
+    if u64::from(buffer_mib) * 1024 < 4 * u64::from(chunk_kib) {
+        check.push(
+            "recording.buffer_mib",
+            buffer_mib.to_string(),
+            format!(
+                "at least 4 chunks of recording.chunk_kib = {chunk_kib}, so that chunks are \
+                 compressed side by side: buffer_mib ≥ {}",
+                (4 * u64::from(chunk_kib)).div_ceil(1024)
+            ),
+        );
+    }
+    let mut drop_when_behind: Vec<String> = Vec::new();
+    for name in raw.drop_when_behind.iter().flatten() {
+        let name = name.trim().trim_start_matches('/');
+        if !Recording::DROPPABLE.contains(&name) {
+            check.push(
+                "recording.drop_when_behind",
+                format!("{name:?}"),
+                format!(
+                    "a list of topics among {} (events, checkpoints and the sample are never \
+                     dropped)",
+                    Recording::DROPPABLE.map(|t| format!("\"{t}\"")).join(", ")
+                ),
+            );
+        } else if !drop_when_behind.iter().any(|t| t == name) {
+            drop_when_behind.push(name.to_owned());
+        }
+    }
     Recording {
         file,
+        compression,
+        chunk_kib,
+        buffer_mib,
+        drop_when_behind,
         particles: policy(check, "particles", &raw.particles, d.particles),
         contacts: policy(check, "contacts", &raw.contacts, d.contacts),
         membrane: policy(check, "membrane", &raw.membrane, d.membrane),

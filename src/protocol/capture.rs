@@ -358,6 +358,21 @@ pub fn restore_checkpoint(run: &mut Run<'_>, cp: &proto::Checkpoint) -> Result<u
     Ok(cp.stage as usize)
 }
 
+/// How the scene's `[recording]` table asks for its file to be written.
+pub fn writer_options(policy: &Policy) -> WriterOptions {
+    WriterOptions {
+        compression: policy.compression,
+        chunk_size: u64::from(policy.chunk_kib) << 10,
+        buffer_bytes: u64::from(policy.buffer_mib) << 20,
+        drop_when_behind: policy
+            .drop_when_behind
+            .iter()
+            .map(|t| format!("/{t}"))
+            .collect(),
+        ..WriterOptions::default()
+    }
+}
+
 /// Writes a run into an MCAP recording according to the scene's per-topic policy.
 pub struct RecordingObserver {
     recorder: Option<Recorder>,
@@ -382,7 +397,7 @@ impl RecordingObserver {
             seed: scene.sample.seed,
             extra,
         };
-        let recorder = Recorder::create(path, &info, WriterOptions::default())?;
+        let recorder = Recorder::create(path, &info, writer_options(&scene.recording))?;
         Ok(RecordingObserver {
             recorder: Some(recorder),
             policy: scene.recording.clone(),

@@ -88,12 +88,6 @@ pub enum RecordError {
     )]
     Write { path: PathBuf, error: io::Error },
 
-    #[error("cannot write to the recording {}: {error}", path.display())]
-    Mcap {
-        path: PathBuf,
-        error: mcap::McapError,
-    },
-
     #[error("the recorder of {} stopped after an earlier error", path.display())]
     WriterStopped { path: PathBuf },
 
@@ -200,20 +194,6 @@ impl RecordError {
             RecordError::Corrupt { corruption, .. } => Some(corruption.offset),
             RecordError::Read { offset, .. } | RecordError::Decode { offset, .. } => Some(*offset),
             _ => None,
-        }
-    }
-
-    /// An MCAP writer error: I/O errors keep their OS message.
-    pub(crate) fn from_mcap(path: &std::path::Path, err: mcap::McapError) -> Self {
-        match err {
-            mcap::McapError::Io(error) => RecordError::Write {
-                path: path.to_owned(),
-                error,
-            },
-            error => RecordError::Mcap {
-                path: path.to_owned(),
-                error,
-            },
         }
     }
 }

@@ -1,5 +1,5 @@
-//! What can be recorded: the nine message types, the topics that carry them, and [`Frame`], the
-//! owned message handed to the recorder thread.
+//! What can be recorded: the ten message types, the topics that carry them, and [`Frame`], the
+//! owned message handed to the recorder's threads.
 
 use prost::Message;
 
@@ -30,9 +30,12 @@ pub mod topic {
     /// [`proto::FailureTrial`](crate::record::proto::FailureTrial): trials of the failure-surface
     /// bisection (Sec. IV A).
     pub const FAILURE: &str = "/failure";
+    /// [`proto::Gap`](crate::record::proto::Gap): frames the recorder dropped because the disk
+    /// was behind (only for topics the scene lets it drop, `recording.drop_when_behind`).
+    pub const GAPS: &str = "/gaps";
 
     /// Every topic with its message type, in the order `polypack info` lists them.
-    pub const ALL: [(&str, FrameKind); 9] = [
+    pub const ALL: [(&str, FrameKind); 10] = [
         (SAMPLE, FrameKind::Sample),
         (PARTICLES, FrameKind::Particles),
         (CONTACTS, FrameKind::Contacts),
@@ -42,6 +45,7 @@ pub mod topic {
         (CHECKPOINT, FrameKind::Checkpoint),
         (PROBE, FrameKind::Probe),
         (FAILURE, FrameKind::Trial),
+        (GAPS, FrameKind::Gap),
     ];
 
     /// The message type a standard topic carries; `None` for any other topic name.
@@ -62,10 +66,11 @@ pub enum FrameKind {
     Checkpoint,
     Probe,
     Trial,
+    Gap,
 }
 
 impl FrameKind {
-    pub const ALL: [FrameKind; 9] = [
+    pub const ALL: [FrameKind; 10] = [
         FrameKind::Sample,
         FrameKind::Particles,
         FrameKind::Contacts,
@@ -75,6 +80,7 @@ impl FrameKind {
         FrameKind::Checkpoint,
         FrameKind::Probe,
         FrameKind::Trial,
+        FrameKind::Gap,
     ];
 
     /// The fully qualified protobuf message name: the MCAP schema name.
@@ -89,6 +95,7 @@ impl FrameKind {
             FrameKind::Checkpoint => "polypack.v1.Checkpoint",
             FrameKind::Probe => "polypack.v1.ProbeState",
             FrameKind::Trial => "polypack.v1.FailureTrial",
+            FrameKind::Gap => "polypack.v1.Gap",
         }
     }
 
@@ -110,6 +117,7 @@ pub enum Frame {
     Checkpoint(Box<proto::Checkpoint>),
     Probe(Box<proto::ProbeState>),
     Trial(Box<proto::FailureTrial>),
+    Gap(proto::Gap),
 }
 
 impl Frame {
@@ -124,6 +132,36 @@ impl Frame {
             Frame::Checkpoint(_) => FrameKind::Checkpoint,
             Frame::Probe(_) => FrameKind::Probe,
             Frame::Trial(_) => FrameKind::Trial,
+            Frame::Gap(_) => FrameKind::Gap,
+        }
+    }
+
+    /// The engine step the frame belongs to, for the types that carry one.
+    pub fn step(&self) -> Option<u64> {
+        match self {
+            Frame::Particles(m) => Some(m.step),
+            Frame::Contacts(m) => Some(m.step),
+            Frame::Membrane(m) => Some(m.step),
+            Frame::State(m) => Some(m.step),
+            Frame::Event(m) => Some(m.step),
+            Frame::Checkpoint(m) => Some(m.step),
+            Frame::Sample(_) | Frame::Probe(_) | Frame::Trial(_) | Frame::Gap(_) => None,
+        }
+    }
+
+    /// Length of the protobuf encoding (cheap: packed arrays of doubles cost O(1) each).
+    pub fn encoded_len(&self) -> usize {
+        match self {
+            Frame::Sample(m) => m.encoded_len(),
+            Frame::Particles(m) => m.encoded_len(),
+            Frame::Contacts(m) => m.encoded_len(),
+            Frame::Membrane(m) => m.encoded_len(),
+            Frame::State(m) => m.encoded_len(),
+            Frame::Event(m) => m.encoded_len(),
+            Frame::Checkpoint(m) => m.encoded_len(),
+            Frame::Probe(m) => m.encoded_len(),
+            Frame::Trial(m) => m.encoded_len(),
+            Frame::Gap(m) => m.encoded_len(),
         }
     }
 
@@ -140,6 +178,7 @@ impl Frame {
             Frame::Checkpoint(m) => m.encode(buf),
             Frame::Probe(m) => m.encode(buf),
             Frame::Trial(m) => m.encode(buf),
+            Frame::Gap(m) => m.encode(buf),
         };
         result.expect("a Vec grows to fit any message");
     }
@@ -155,6 +194,7 @@ impl Frame {
             FrameKind::Checkpoint => Frame::Checkpoint(Box::new(proto::Checkpoint::decode(bytes)?)),
             FrameKind::Probe => Frame::Probe(Box::new(proto::ProbeState::decode(bytes)?)),
             FrameKind::Trial => Frame::Trial(Box::new(proto::FailureTrial::decode(bytes)?)),
+            FrameKind::Gap => Frame::Gap(proto::Gap::decode(bytes)?),
         })
     }
 }
@@ -176,6 +216,7 @@ frame_from!(
     Membrane => Membrane,
     SampleState => State,
     Event => Event,
+    Gap => Gap,
 );
 
 impl From<proto::Checkpoint> for Frame {
@@ -227,6 +268,7 @@ mod tests {
             FrameKind::Trial.schema_name(),
             proto::FailureTrial::full_name()
         );
+        assert_eq!(FrameKind::Gap.schema_name(), proto::Gap::full_name());
         for kind in FrameKind::ALL {
             assert_eq!(FrameKind::from_schema_name(kind.schema_name()), Some(kind));
         }

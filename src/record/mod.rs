@@ -7,15 +7,18 @@
 //! t0 ([`log_time`], [`TIME_SCALE`]). The scene file is an attachment; the program version, schema
 //! version, seed and resolved configuration are the metadata record [`METADATA_NAME`].
 //!
-//! - [`Recorder`] writes on a background thread fed through a bounded queue; chunks are
-//!   zstd-compressed and end at every [`Recorder::end_chunk`] and at least every
-//!   [`WriterOptions::flush_interval`], so a crash loses at most the chunk in progress.
+//! - [`Recorder`] checks and queues each message on the engine's thread; chunks are built and
+//!   compressed on a pool of threads and written in order ([`pipeline`]), with a bound on the
+//!   memory they hold. Chunks end at every [`Recorder::end_chunk`] and at least every
+//!   [`WriterOptions::flush_interval`], so a crash loses at most the chunks in progress.
 //! - [`Recording`] replays a file as a stream, one chunk in memory at a time, in file order
 //!   (= time order), and recovers every complete chunk of a truncated file.
 
 mod chunk;
 mod error;
 mod frame;
+mod mcap_out;
+mod pipeline;
 mod reader;
 pub mod synthetic;
 mod writer;
@@ -32,9 +35,7 @@ pub use reader::{
     AttachmentRecord, ChannelInfo, FrameAt, Frames, Messages, MetadataRecord, RecordMessage,
     Recording, Scan, Statistics, TopicScan,
 };
-pub use writer::{
-    ChunkCompression, Recorder, RecordingInfo, RecordingStats, TopicStats, WriterOptions,
-};
+pub use writer::{Compression, Recorder, RecordingInfo, RecordingStats, TopicStats, WriterOptions};
 
 /// The protobuf package of every recorded message; stored in the metadata as `schema_version`.
 pub const SCHEMA_VERSION: &str = "polypack.v1";
@@ -102,6 +103,7 @@ mod tests {
             "SampleState",
             "Event",
             "Checkpoint",
+            "Gap",
         ] {
             assert!(
                 fds.contains(&name.to_string()),

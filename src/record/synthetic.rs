@@ -275,13 +275,30 @@ impl Synthetic {
     }
 }
 
+impl Synthetic {
+    /// A gap of dropped /contacts frames ending at `step`, `time` (a recorder logs these itself
+    /// when the scene lets it drop frames; here for tests of readers).
+    pub fn gap(&mut self, step: u64, time: f64) -> proto::Gap {
+        let frames = self.rng.random_range(1..50u64);
+        proto::Gap {
+            topic: topic::CONTACTS.to_owned(),
+            frames,
+            bytes: frames * 24 * self.len() as u64 * 8,
+            first_step: step.saturating_sub(frames - 1),
+            last_step: step,
+            first_time: time * 0.99,
+            last_time: time,
+        }
+    }
+}
+
 /// What a synthetic run logged, in order: `(topic, time, frame)`.
 pub type Logged = Vec<(&'static str, f64, Frame)>;
 
 /// Logs a synthetic run: the sample, then `stages` stages of `frames` frames each (particles,
 /// contacts, membrane, state), events at every stage start and end, a checkpoint and an
-/// `end_chunk` at every stage end, then a probe state and a failure trial. Returns what was
-/// logged.
+/// `end_chunk` at every stage end, then a probe state, a failure trial and a gap. Returns what
+/// was logged.
 pub fn write_run(
     recorder: &mut Recorder,
     synthetic: &mut Synthetic,
@@ -348,6 +365,7 @@ pub fn write_run(
     log(recorder, topic::PROBE, t, Frame::Probe(Box::new(probe)))?;
     let trial = synthetic.failure_trial(step, t);
     log(recorder, topic::FAILURE, t, Frame::Trial(Box::new(trial)))?;
+    log(recorder, topic::GAPS, t, synthetic.gap(step, t).into())?;
     let end = Synthetic::event(step, t, EventKind::RunEnd, stages, "", "done");
     log(recorder, topic::EVENTS, t, end.into())?;
     Ok(logged)

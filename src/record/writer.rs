@@ -1,22 +1,23 @@
-//! [`Recorder`]: the MCAP writer on a background thread, fed through a bounded queue.
+//! [`Recorder`]: the engine's side of a recording. It checks and queues each message; the
+//! threads of [`super::pipeline`] build, compress and write the chunks.
 
-use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError, sync_channel};
+use std::sync::mpsc::Sender;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use mcap::records::{MessageHeader, Metadata};
+use mcap::records::{self, Metadata, op};
 
 use super::frame::{Frame, FrameKind, topic};
-use super::{
-    ENCODING, METADATA_NAME, RecordError, SCHEMA_VERSION, TIME_SCALE, file_descriptor_set, log_time,
-};
+use super::mcap_out::{self, MESSAGE_OVERHEAD};
+use super::pipeline::{self, Admit, Command, FileStart, Gate, Settings, WriterThread, Written};
+use super::proto;
+use super::{METADATA_NAME, RecordError, SCHEMA_VERSION, TIME_SCALE, log_time};
 
 /// What a recording says about its run: the metadata record [`METADATA_NAME`] and the scene
 /// attachment.
@@ -88,46 +89,114 @@ impl RecordingInfo {
     }
 }
 
-/// Chunk compression. Recordings use zstd; the others exist for measurements and tests.
+/// How chunks are compressed. Every choice is a standard MCAP chunk compression that the
+/// third-party readers decode (`zstd`, `lz4`, or none); the trade of speed against size of each
+/// is measured in `docs/recording.md`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ChunkCompression {
-    Zstd,
+pub enum Compression {
+    /// zstd at `level`: 1 ..= 22 (higher is smaller and slower), or the fast levels −7 ..= −1.
+    Zstd { level: i32 },
+    /// LZ4 frames, default level.
     Lz4,
+    /// Uncompressed chunks.
     None,
+}
+
+impl Compression {
+    /// The zstd levels a scene may ask for (0, zstd's alias of its default 3, is refused so that
+    /// every spelling means one thing).
+    pub const ZSTD_LEVELS: std::ops::RangeInclusive<i32> = -7..=22;
+
+    /// The default: zstd at level 1 (see `docs/recording.md` for the measurement).
+    pub const DEFAULT: Compression = Compression::Zstd { level: 1 };
+
+    /// Parses the scene spelling: `"zstd"` (level 3), `"zstd N"`, `"lz4"`, `"none"`.
+    pub fn parse(text: &str) -> Option<Compression> {
+        let t = text.trim();
+        match t {
+            "lz4" => return Some(Compression::Lz4),
+            "none" => return Some(Compression::None),
+            "zstd" => return Some(Compression::Zstd { level: 3 }),
+            _ => {}
+        }
+        let level: i32 = t.strip_prefix("zstd ")?.trim().parse().ok()?;
+        (Self::ZSTD_LEVELS.contains(&level) && level != 0).then_some(Compression::Zstd { level })
+    }
+
+    /// The scene spelling.
+    pub fn spelling(&self) -> String {
+        match self {
+            Compression::Zstd { level } => format!("zstd {level}"),
+            Compression::Lz4 => "lz4".to_owned(),
+            Compression::None => "none".to_owned(),
+        }
+    }
+
+    /// The chunk compression name MCAP stores.
+    pub fn mcap_name(&self) -> &'static str {
+        match self {
+            Compression::Zstd { .. } => "zstd",
+            Compression::Lz4 => "lz4",
+            Compression::None => "",
+        }
+    }
+}
+
+impl Default for Compression {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
 }
 
 /// How the recorder writes.
 #[derive(Debug, Clone)]
 pub struct WriterOptions {
-    /// Frames the engine may be ahead of the disk before [`Recorder::log`] blocks. The queue
-    /// holds whole frames: its memory is at most this many of the largest frame.
-    pub queue_capacity: usize,
-    /// Uncompressed size after which the writer starts a new chunk (the MCAP writer's target).
+    /// Encoded message bytes the recorder may hold at once: queued, being built into chunks, or
+    /// compressed and waiting to be written. When it is full, [`Recorder::log`] waits (or drops
+    /// the frame, for a topic in `drop_when_behind`). A single message larger than this still
+    /// goes through, alone. The process's memory for the recording is at most about twice this
+    /// (the frames, then their chunks uncompressed and compressed).
+    pub buffer_bytes: u64,
+    /// Uncompressed size after which a chunk ends.
     pub chunk_size: u64,
     /// Wall time after which the chunk in progress is finished even if it is not full, so that
     /// a crash loses at most this much of the run. `None`: only size and `end_chunk` end chunks
     /// (then the file's bytes, not only its messages, are the same run after run).
     pub flush_interval: Option<Duration>,
-    pub compression: ChunkCompression,
-    /// zstd or lz4 level; 0 is the library's default (zstd 3).
-    pub compression_level: u32,
-    /// zstd worker threads; 0 compresses on the recorder thread itself, which is already off the
-    /// engine's thread.
-    pub compression_threads: u32,
+    pub compression: Compression,
+    /// Threads that build and compress chunks; 0: as many as the engine's thread pool has
+    /// (`RAYON_NUM_THREADS`). The file does not depend on it.
+    pub workers: usize,
     /// Chunk CRCs, checked by readers: a damaged chunk is reported instead of misread.
     pub chunk_crcs: bool,
+    /// Topics whose frames are dropped, rather than waited for, while the buffer is full. Each
+    /// run of dropped frames is logged on [`topic::GAPS`] as a [`proto::Gap`]. Empty: lossless.
+    pub drop_when_behind: Vec<String>,
+    /// Bytes written between two `fdatasync`s, so that the disk works while the engine does and
+    /// the end of the run does not wait for all of it; `None`: only at the end.
+    pub sync_interval: Option<u64>,
+    /// Sleep this long after writing each chunk: a disk slower than the engine, on purpose
+    /// (tests and benchmarks of the behaviour when the recording is behind).
+    pub throttle: Option<Duration>,
+}
+
+impl WriterOptions {
+    pub const DEFAULT_BUFFER_BYTES: u64 = 256 << 20;
+    pub const DEFAULT_CHUNK_SIZE: u64 = 1 << 20;
 }
 
 impl Default for WriterOptions {
     fn default() -> Self {
         Self {
-            queue_capacity: 32,
-            chunk_size: mcap::WriteOptions::DEFAULT_CHUNK_SIZE,
+            buffer_bytes: Self::DEFAULT_BUFFER_BYTES,
+            chunk_size: Self::DEFAULT_CHUNK_SIZE,
             flush_interval: Some(Duration::from_secs(2)),
-            compression: ChunkCompression::Zstd,
-            compression_level: 0,
-            compression_threads: 0,
+            compression: Compression::DEFAULT,
+            workers: 0,
             chunk_crcs: true,
+            drop_when_behind: Vec::new(),
+            sync_interval: Some(64 << 20),
+            throttle: None,
         }
     }
 }
@@ -135,9 +204,12 @@ impl Default for WriterOptions {
 /// Messages and bytes of one topic.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct TopicStats {
+    /// Messages written.
     pub messages: u64,
-    /// Encoded (protobuf) bytes, before compression.
+    /// Encoded (protobuf) bytes written, before compression.
     pub message_bytes: u64,
+    /// Frames dropped while the recording was behind (see [`WriterOptions::drop_when_behind`]).
+    pub dropped: u64,
 }
 
 /// What [`Recorder::finish`] reports.
@@ -151,47 +223,54 @@ pub struct RecordingStats {
     /// Size of the finished file.
     pub file_bytes: u64,
     pub chunks: u32,
-    /// How often [`Recorder::log`] had to wait for a full queue, and for how long in all.
+    /// How often [`Recorder::log`] had to wait for a full buffer, and for how long in all.
     pub queue_full: u64,
     pub blocked: Duration,
+    /// Frames dropped in all, and the gaps they make (the messages on [`topic::GAPS`]).
+    pub dropped: u64,
+    pub gaps: u64,
+    /// The buffer's bound ([`WriterOptions::buffer_bytes`]) and the most it ever held.
+    pub buffer_bytes: u64,
+    pub peak_buffered: u64,
+    /// Time the writer spent in `fdatasync`.
+    pub sync: Duration,
     /// Wall time from [`Recorder::create`] to the end of [`Recorder::finish`].
     pub elapsed: Duration,
 }
 
-#[expect(
-    clippy::large_enum_variant,
-    reason = "a queue slot holds one frame's inline part (~400 B); boxing would allocate per message"
-)]
-enum Command {
-    Channel {
-        topic: String,
-        kind: FrameKind,
-    },
-    Message {
-        slot: u16,
-        log_time: u64,
-        frame: Frame,
-    },
-    EndChunk,
+/// Printed once per process, the first time the engine has to wait for the recording, and the
+/// first time it drops a frame.
+static WARNED_WAIT: AtomicBool = AtomicBool::new(false);
+static WARNED_DROP: AtomicBool = AtomicBool::new(false);
+
+/// One topic as the engine's side knows it.
+#[derive(Debug)]
+struct Slot {
+    topic: String,
+    kind: FrameKind,
+    droppable: bool,
+    dropped: u64,
+    /// The frames dropped since the last one kept.
+    gap: Option<proto::Gap>,
 }
 
-/// Printed once per process, the first time the engine has to wait for the disk.
-static WARNED_QUEUE_FULL: AtomicBool = AtomicBool::new(false);
-
-/// Writes one recording on a background thread. The engine calls [`Recorder::log`] for each
-/// message it records and [`Recorder::end_chunk`] at each stage end; a topic it does not log costs
-/// nothing. [`Recorder::finish`] writes the summary and index. Dropping the recorder finishes the
-/// file too, but can only print a late write error instead of returning it.
+/// Writes one recording. The engine calls [`Recorder::log`] for each message it records and
+/// [`Recorder::end_chunk`] at each stage end; a topic it does not log costs nothing.
+/// [`Recorder::finish`] writes the summary and index. Dropping the recorder finishes the file
+/// too, but can only print a late write error instead of returning it.
 pub struct Recorder {
     path: PathBuf,
-    tx: Option<SyncSender<Command>>,
-    thread: Option<JoinHandle<Result<ThreadStats, RecordError>>>,
-    failed: Arc<AtomicBool>,
+    tx: Option<Sender<Command>>,
+    gate: Arc<Gate>,
+    dispatcher: Option<JoinHandle<()>>,
+    writer: Option<WriterThread>,
     /// Topics in the order of their first message: the slot is the index.
-    topics: Vec<(String, FrameKind)>,
+    slots: Vec<Slot>,
+    drop_when_behind: Vec<String>,
     last_time: Option<(u64, f64)>,
     queue_full: u64,
     blocked: Duration,
+    gaps: u64,
     started: Instant,
 }
 
@@ -207,80 +286,108 @@ impl Recorder {
         let started = Instant::now();
         let path = path.as_ref().to_owned();
         let metadata = info.metadata(&path)?;
-        let file = File::create(&path).map_err(|error| RecordError::Create {
+        let create_err = |error| RecordError::Create {
             path: path.clone(),
             error,
-        })?;
-        let compression = match options.compression {
-            ChunkCompression::Zstd => Some(mcap::Compression::Zstd),
-            ChunkCompression::Lz4 => Some(mcap::Compression::Lz4),
-            ChunkCompression::None => None,
         };
-        let mcap_err = |e| RecordError::from_mcap(&path, e);
-        let mut writer = mcap::WriteOptions::new()
-            .library(format!(
-                "polypack/{} {}",
-                env!("CARGO_PKG_VERSION"),
-                mcap::LIBRARY_IDENTIFIER
-            ))
-            .compression(compression)
-            .compression_level(options.compression_level)
-            .compression_threads(options.compression_threads)
-            .chunk_size(Some(options.chunk_size))
-            .calculate_chunk_crcs(options.chunk_crcs)
-            // Build each chunk in memory and write it at once: a crash then leaves no chunk with
-            // a placeholder header on disk, and stream readers in other languages (which stop at
-            // the first incomplete record) recover every complete chunk too.
-            .disable_seeking(true)
-            .create(BufWriter::with_capacity(1 << 16, file))
-            .map_err(mcap_err)?;
-        writer
-            .write_metadata(&Metadata {
+        let mut file = File::create(&path).map_err(create_err)?;
+
+        let mut bytes = mcap::MAGIC.to_vec();
+        mcap_out::record(
+            &mut bytes,
+            op::HEADER,
+            &records::Header {
+                // The MCAP protobuf profile has no name of its own; mcap's writer leaves it
+                // empty too.
+                profile: String::new(),
+                library: format!(
+                    "polypack/{} {}",
+                    env!("CARGO_PKG_VERSION"),
+                    mcap::LIBRARY_IDENTIFIER
+                ),
+            },
+        );
+        let metadata_at = bytes.len() as u64;
+        mcap_out::record(
+            &mut bytes,
+            op::METADATA,
+            &Metadata {
                 name: METADATA_NAME.to_owned(),
                 metadata,
-            })
-            .map_err(mcap_err)?;
-        writer
-            .attach(&mcap::Attachment {
-                log_time: 0,
-                // Wall-clock time would make two runs of one scene differ.
-                create_time: 0,
-                name: info.attachment_name(),
-                media_type: "application/toml".to_owned(),
-                data: Cow::Borrowed(info.scene_toml.as_bytes()),
-            })
-            .map_err(mcap_err)?;
-        writer.flush().map_err(mcap_err)?;
-
-        let (tx, rx) = sync_channel(options.queue_capacity.max(1));
-        let failed = Arc::new(AtomicBool::new(false));
-        let thread = {
-            let thread_path = path.clone();
-            let failed = Arc::clone(&failed);
-            let interval = options.flush_interval;
-            std::thread::Builder::new()
-                .name("polypack-recorder".to_owned())
-                .spawn(move || {
-                    let result = write_loop(writer, &rx, interval, &thread_path);
-                    if result.is_err() {
-                        failed.store(true, Ordering::Release);
-                    }
-                    result
-                })
-                .map_err(|error| RecordError::Create {
-                    path: path.clone(),
-                    error,
-                })?
+            },
+        );
+        let metadata_index = records::MetadataIndex {
+            offset: metadata_at,
+            length: bytes.len() as u64 - metadata_at,
+            name: METADATA_NAME.to_owned(),
         };
+        let attachment_at = bytes.len() as u64;
+        let attachment = records::AttachmentHeader {
+            log_time: 0,
+            // Wall-clock time would make two runs of one scene differ.
+            create_time: 0,
+            name: info.attachment_name(),
+            media_type: "application/toml".to_owned(),
+        };
+        mcap_out::attachment(&mut bytes, &attachment, info.scene_toml.as_bytes());
+        let attachment_index = records::AttachmentIndex {
+            offset: attachment_at,
+            length: bytes.len() as u64 - attachment_at,
+            log_time: attachment.log_time,
+            create_time: attachment.create_time,
+            data_size: info.scene_toml.len() as u64,
+            name: attachment.name,
+            media_type: attachment.media_type,
+        };
+        file.write_all(&bytes)
+            .and_then(|()| file.flush())
+            .map_err(|error| RecordError::Write {
+                path: path.clone(),
+                error,
+            })?;
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(&bytes);
+        let start = FileStart {
+            file,
+            position: bytes.len() as u64,
+            crc,
+            attachment_indexes: vec![attachment_index],
+            metadata_indexes: vec![metadata_index],
+        };
+
+        let gate = Arc::new(Gate::new(options.buffer_bytes));
+        let (tx, rx) = std::sync::mpsc::channel();
+        let workers = match options.workers {
+            0 => rayon::current_num_threads(),
+            n => n,
+        };
+        let settings = Settings {
+            path: path.clone(),
+            // A chunk must fill before the buffer does, or the engine would wait for a chunk
+            // that only its own next message could finish.
+            chunk_size: options
+                .chunk_size
+                .clamp(1, (options.buffer_bytes / 4).max(1)),
+            flush_interval: options.flush_interval,
+            compression: options.compression,
+            chunk_crcs: options.chunk_crcs,
+            sync_interval: options.sync_interval,
+            throttle: options.throttle,
+        };
+        let (dispatcher, writer) =
+            pipeline::start(settings, workers, start, Arc::clone(&gate), rx).map_err(create_err)?;
         Ok(Recorder {
             path,
             tx: Some(tx),
-            thread: Some(thread),
-            failed,
-            topics: Vec::new(),
+            gate,
+            dispatcher: Some(dispatcher),
+            writer: Some(writer),
+            slots: Vec::new(),
+            drop_when_behind: options.drop_when_behind,
             last_time: None,
             queue_full: 0,
             blocked: Duration::ZERO,
+            gaps: 0,
             started,
         })
     }
@@ -292,8 +399,9 @@ impl Recorder {
     /// Queues `message` on `topic` at simulated time `time` (in t0). Times must not decrease
     /// from one call to the next (across all topics): the file's order is then its time order.
     /// A standard topic ([`topic::ALL`]) takes only its own message type; any other topic name
-    /// takes the type of its first message. Blocks while the queue is full. An error of the
-    /// writer thread (full disk, …) is returned by the next call after it happened.
+    /// takes the type of its first message. Waits while the buffer is full, unless the topic is
+    /// one of [`WriterOptions::drop_when_behind`]: then the frame is dropped and the gap logged.
+    /// An error of the writer (full disk, …) is returned by the next call after it happened.
     pub fn log(
         &mut self,
         topic: &str,
@@ -319,58 +427,171 @@ impl Recorder {
                 previous: previous_time,
             });
         }
-        let slot = match self.topics.iter().position(|(t, _)| t == topic) {
-            Some(slot) => {
-                let expected = self.topics[slot].1;
-                if expected != kind {
-                    return Err(self.topic_type(topic, expected, kind));
+        let slot = self.slot(topic, kind)?;
+        let size = frame.encoded_len() as u64;
+        let cost = size + MESSAGE_OVERHEAD;
+        if self.slots[slot].droppable {
+            // Once a gap is open, frames are kept again only when half the buffer is free, so
+            // that a recording just behind the engine drops runs of frames, not every other one.
+            let capacity = self.gate.capacity();
+            let limit = match self.slots[slot].gap {
+                Some(_) => capacity / 2,
+                None => capacity,
+            };
+            match self.gate.admit(cost, limit, false) {
+                Admit::Full => {
+                    self.drop_frame(slot, &frame, log_time, time, size);
+                    return Ok(());
                 }
-                slot
+                Admit::Closed => return Err(self.stop()),
+                Admit::Now | Admit::Waited(_) => {}
             }
-            None => {
-                if let Some(expected) = topic::kind(topic)
-                    && expected != kind
-                {
-                    return Err(self.topic_type(topic, expected, kind));
-                }
-                self.send(Command::Channel {
-                    topic: topic.to_owned(),
-                    kind,
-                })?;
-                self.topics.push((topic.to_owned(), kind));
-                self.topics.len() - 1
+            if let Some(gap) = self.slots[slot].gap.take() {
+                self.log_gap(gap, log_time)?;
             }
-        };
+        } else {
+            match self.gate.admit(cost, self.gate.capacity(), true) {
+                Admit::Closed => return Err(self.stop()),
+                Admit::Waited(waited) => self.waited(waited),
+                Admit::Now | Admit::Full => {}
+            }
+        }
         self.send(Command::Message {
             slot: u16::try_from(slot).expect("fewer than 65536 topics"),
             log_time,
             frame,
+            size,
         })?;
         self.last_time = Some((log_time, time));
         Ok(())
     }
 
-    /// Ends the chunk in progress and hands it to the operating system: everything logged so far
-    /// survives a crash of the process. Call it at every stage end.
+    /// The slot of `topic`, made (and its channel announced) on its first message.
+    fn slot(&mut self, topic: &str, kind: FrameKind) -> Result<usize, RecordError> {
+        if let Some(slot) = self.slots.iter().position(|s| s.topic == topic) {
+            let expected = self.slots[slot].kind;
+            if expected != kind {
+                return Err(self.topic_type(topic, expected, kind));
+            }
+            return Ok(slot);
+        }
+        if let Some(expected) = topic::kind(topic)
+            && expected != kind
+        {
+            return Err(self.topic_type(topic, expected, kind));
+        }
+        self.send(Command::Channel {
+            topic: topic.to_owned(),
+            kind,
+        })?;
+        self.slots.push(Slot {
+            topic: topic.to_owned(),
+            kind,
+            droppable: topic != topic::GAPS && self.drop_when_behind.iter().any(|t| t == topic),
+            dropped: 0,
+            gap: None,
+        });
+        Ok(self.slots.len() - 1)
+    }
+
+    fn waited(&mut self, waited: Duration) {
+        if !WARNED_WAIT.swap(true, Ordering::Relaxed) {
+            eprintln!(
+                "recorder: the recording (compression and disk) is slower than the simulation; \
+                 the simulation waits for it"
+            );
+        }
+        self.queue_full += 1;
+        self.blocked += waited;
+    }
+
+    fn drop_frame(&mut self, slot: usize, frame: &Frame, log_time: u64, time: f64, size: u64) {
+        let s = &mut self.slots[slot];
+        if !WARNED_DROP.swap(true, Ordering::Relaxed) {
+            eprintln!(
+                "recorder: the recording is slower than the simulation; dropping frames of {} \
+                 (the gaps are recorded on {})",
+                s.topic,
+                topic::GAPS
+            );
+        }
+        s.dropped += 1;
+        let step = frame.step().unwrap_or(0);
+        let gap = s.gap.get_or_insert_with(|| proto::Gap {
+            topic: s.topic.clone(),
+            first_step: step,
+            first_time: time,
+            ..proto::Gap::default()
+        });
+        gap.frames += 1;
+        gap.bytes += size;
+        gap.last_step = step;
+        gap.last_time = time;
+        self.last_time = Some((log_time, time));
+    }
+
+    /// Logs a closed gap at `log_time` (never dropped, never waited for: it is tiny, and the
+    /// buffer has just had room for the frame that closes it).
+    fn log_gap(&mut self, gap: proto::Gap, log_time: u64) -> Result<(), RecordError> {
+        let slot = self.slot(topic::GAPS, FrameKind::Gap)?;
+        let frame = Frame::Gap(gap);
+        let size = frame.encoded_len() as u64;
+        if let Admit::Closed = self.gate.admit(size + MESSAGE_OVERHEAD, u64::MAX, false) {
+            return Err(self.stop());
+        }
+        self.gaps += 1;
+        self.send(Command::Message {
+            slot: u16::try_from(slot).expect("fewer than 65536 topics"),
+            log_time,
+            frame,
+            size,
+        })
+    }
+
+    /// Logs every open gap, at the last time logged.
+    fn close_gaps(&mut self) -> Result<(), RecordError> {
+        let Some((log_time, _)) = self.last_time else {
+            return Ok(());
+        };
+        for slot in 0..self.slots.len() {
+            if let Some(gap) = self.slots[slot].gap.take() {
+                self.log_gap(gap, log_time)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Ends the chunk in progress and hands it to the pool: everything logged so far reaches the
+    /// file as soon as the chunks before it have. Open gaps are logged first. Call it at every
+    /// stage end.
     pub fn end_chunk(&mut self) -> Result<(), RecordError> {
+        self.close_gaps()?;
         self.send(Command::EndChunk)
     }
 
     /// Writes the last chunk, the summary and the index, syncs the file to disk and reports.
     pub fn finish(mut self) -> Result<RecordingStats, RecordError> {
-        self.tx = None;
-        let thread = self.thread.take();
-        let stats = join(&self.path, thread)?;
+        self.close_gaps()?;
+        let written = self.join()?;
         let file_bytes = std::fs::metadata(&self.path).map(|m| m.len()).unwrap_or(0);
+        let mut topics = written.topics;
+        for s in &self.slots {
+            topics.entry(s.topic.clone()).or_default().dropped = s.dropped;
+        }
         Ok(RecordingStats {
             path: self.path.clone(),
-            messages: stats.topics.values().map(|t| t.messages).sum(),
-            message_bytes: stats.topics.values().map(|t| t.message_bytes).sum(),
-            topics: stats.topics,
+            messages: topics.values().map(|t| t.messages).sum(),
+            message_bytes: topics.values().map(|t| t.message_bytes).sum(),
+            dropped: topics.values().map(|t| t.dropped).sum(),
+            topics,
             file_bytes,
-            chunks: stats.chunks,
+            chunks: written.chunks,
             queue_full: self.queue_full,
             blocked: self.blocked,
+            gaps: self.gaps,
+            buffer_bytes: self.gate.capacity(),
+            peak_buffered: self.gate.peak(),
+            sync: written.sync,
             elapsed: self.started.elapsed(),
         })
     }
@@ -385,7 +606,7 @@ impl Recorder {
     }
 
     fn send(&mut self, command: Command) -> Result<(), RecordError> {
-        if self.failed.load(Ordering::Acquire) {
+        if self.gate.is_closed() {
             return Err(self.stop());
         }
         let Some(tx) = &self.tx else {
@@ -393,29 +614,37 @@ impl Recorder {
                 path: self.path.clone(),
             });
         };
-        let sent = match tx.try_send(command) {
+        match tx.send(command) {
             Ok(()) => Ok(()),
-            Err(TrySendError::Full(command)) => {
-                if !WARNED_QUEUE_FULL.swap(true, Ordering::Relaxed) {
-                    eprintln!(
-                        "recorder: disk is slower than the simulation; waiting for the writer"
-                    );
-                }
-                let waiting = Instant::now();
-                let sent = tx.send(command).map_err(|_| ());
-                self.queue_full += 1;
-                self.blocked += waiting.elapsed();
-                sent
-            }
-            Err(TrySendError::Disconnected(_)) => Err(()),
-        };
-        sent.map_err(|()| self.stop())
+            Err(_) => Err(self.stop()),
+        }
     }
 
-    /// The writer thread has stopped: its error, once; afterwards `WriterStopped`.
-    fn stop(&mut self) -> RecordError {
+    /// Closes the queue and waits for the threads: the writer's report or its error.
+    fn join(&mut self) -> Result<Written, RecordError> {
         self.tx = None;
-        match join(&self.path, self.thread.take()) {
+        let dispatcher = self.dispatcher.take().map(|h| h.join());
+        let written = match self.writer.take() {
+            None => Err(RecordError::WriterStopped {
+                path: self.path.clone(),
+            }),
+            Some(handle) => handle.join().unwrap_or_else(|_| {
+                Err(RecordError::WriterPanicked {
+                    path: self.path.clone(),
+                })
+            }),
+        };
+        match dispatcher {
+            Some(Err(_)) if written.is_ok() => Err(RecordError::WriterPanicked {
+                path: self.path.clone(),
+            }),
+            _ => written,
+        }
+    }
+
+    /// The writer has stopped: its error, once; afterwards `WriterStopped`.
+    fn stop(&mut self) -> RecordError {
+        match self.join() {
             Err(err) => err,
             Ok(_) => RecordError::WriterStopped {
                 path: self.path.clone(),
@@ -426,10 +655,10 @@ impl Recorder {
 
 impl Drop for Recorder {
     fn drop(&mut self) {
-        self.tx = None;
-        if let Some(thread) = self.thread.take()
-            && let Err(err) = join(&self.path, Some(thread))
-        {
+        if self.writer.is_none() {
+            return;
+        }
+        if let Err(err) = self.close_gaps().and_then(|()| self.join().map(|_| ())) {
             // The last chance to tell: nobody called finish to receive it.
             eprintln!("recorder: {err}");
         }
@@ -440,133 +669,8 @@ impl std::fmt::Debug for Recorder {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Recorder")
             .field("path", &self.path)
-            .field("topics", &self.topics)
+            .field("topics", &self.slots)
             .field("last_time", &self.last_time.map(|(_, t)| t))
             .finish_non_exhaustive()
     }
-}
-
-fn join(
-    path: &Path,
-    thread: Option<JoinHandle<Result<ThreadStats, RecordError>>>,
-) -> Result<ThreadStats, RecordError> {
-    match thread {
-        None => Err(RecordError::WriterStopped {
-            path: path.to_owned(),
-        }),
-        Some(handle) => handle.join().unwrap_or_else(|_| {
-            Err(RecordError::WriterPanicked {
-                path: path.to_owned(),
-            })
-        }),
-    }
-}
-
-#[derive(Debug, Default)]
-struct ThreadStats {
-    topics: BTreeMap<String, TopicStats>,
-    chunks: u32,
-}
-
-struct Channel {
-    id: u16,
-    topic: String,
-    sequence: u32,
-    stats: TopicStats,
-}
-
-/// The recorder thread: encode, write, end chunks on request and on time; on a closed queue
-/// write the summary. Returns at the first error, which closes the queue.
-fn write_loop(
-    mut writer: mcap::Writer<BufWriter<File>>,
-    rx: &Receiver<Command>,
-    flush_interval: Option<Duration>,
-    path: &Path,
-) -> Result<ThreadStats, RecordError> {
-    let mcap_err = |e| RecordError::from_mcap(path, e);
-    let mut channels: Vec<Channel> = Vec::new();
-    let mut buf = Vec::new();
-    // Start of the chunk in progress, if anything has gone into it.
-    let mut chunk_started: Option<Instant> = None;
-    loop {
-        let command = match (chunk_started, flush_interval) {
-            (Some(started), Some(interval)) => {
-                let wait = (started + interval).saturating_duration_since(Instant::now());
-                match rx.recv_timeout(wait) {
-                    Ok(command) => Some(command),
-                    Err(RecvTimeoutError::Timeout) => Some(Command::EndChunk),
-                    Err(RecvTimeoutError::Disconnected) => None,
-                }
-            }
-            _ => rx.recv().ok(),
-        };
-        let Some(command) = command else { break };
-        match command {
-            Command::Channel { topic, kind } => {
-                let schema = writer
-                    .add_schema(kind.schema_name(), ENCODING, file_descriptor_set())
-                    .map_err(mcap_err)?;
-                let id = writer
-                    .add_channel(schema, &topic, ENCODING, &BTreeMap::new())
-                    .map_err(mcap_err)?;
-                channels.push(Channel {
-                    id,
-                    topic,
-                    sequence: 0,
-                    stats: TopicStats::default(),
-                });
-                chunk_started.get_or_insert_with(Instant::now);
-            }
-            Command::Message {
-                slot,
-                log_time,
-                frame,
-            } => {
-                let channel = &mut channels[usize::from(slot)];
-                buf.clear();
-                frame.encode(&mut buf);
-                drop(frame);
-                writer
-                    .write_to_known_channel(
-                        &MessageHeader {
-                            channel_id: channel.id,
-                            sequence: channel.sequence,
-                            log_time,
-                            publish_time: log_time,
-                        },
-                        &buf,
-                    )
-                    .map_err(mcap_err)?;
-                channel.sequence = channel.sequence.wrapping_add(1);
-                channel.stats.messages += 1;
-                channel.stats.message_bytes += buf.len() as u64;
-                let started = *chunk_started.get_or_insert_with(Instant::now);
-                if flush_interval.is_some_and(|interval| started.elapsed() >= interval) {
-                    writer.flush().map_err(mcap_err)?;
-                    chunk_started = None;
-                }
-            }
-            Command::EndChunk => {
-                if chunk_started.take().is_some() {
-                    writer.flush().map_err(mcap_err)?;
-                }
-            }
-        }
-    }
-    let summary = writer.finish().map_err(mcap_err)?;
-    let file = writer
-        .into_inner()
-        .into_inner()
-        .map_err(|e| RecordError::Write {
-            path: path.to_owned(),
-            error: e.into_error(),
-        })?;
-    file.sync_all().map_err(|error| RecordError::Write {
-        path: path.to_owned(),
-        error,
-    })?;
-    Ok(ThreadStats {
-        topics: channels.into_iter().map(|c| (c.topic, c.stats)).collect(),
-        chunks: summary.stats.map(|s| s.chunk_count).unwrap_or(0),
-    })
 }
