@@ -70,6 +70,54 @@ pub struct RecordingAnalysis {
     pub missing: Vec<String>,
     /// The recording's truncation warning, if it was cut short.
     pub truncated: Option<String>,
+    /// Frames the recorder dropped while it was behind the engine (`recording.drop_when_behind`):
+    /// the states in these step ranges were analysed without those frames.
+    pub gaps: Vec<GapReport>,
+}
+
+/// One run of frames of one topic that the recorder dropped (a `/gaps` message).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct GapReport {
+    pub topic: String,
+    pub frames: u64,
+    pub first_step: u64,
+    pub last_step: u64,
+    pub first_time: f64,
+    pub last_time: f64,
+}
+
+impl From<&proto::Gap> for GapReport {
+    fn from(g: &proto::Gap) -> Self {
+        GapReport {
+            topic: g.topic.clone(),
+            frames: g.frames,
+            first_step: g.first_step,
+            last_step: g.last_step,
+            first_time: g.first_time,
+            last_time: g.last_time,
+        }
+    }
+}
+
+/// One line per dropped topic: how many frames in how many gaps, over which steps.
+pub fn gap_summary(gaps: &[GapReport]) -> Vec<String> {
+    let mut topics: Vec<&str> = gaps.iter().map(|g| g.topic.as_str()).collect();
+    topics.sort_unstable();
+    topics.dedup();
+    topics
+        .iter()
+        .map(|topic| {
+            let of: Vec<&GapReport> = gaps.iter().filter(|g| g.topic == *topic).collect();
+            let frames: u64 = of.iter().map(|g| g.frames).sum();
+            let first = of.iter().map(|g| g.first_step).min().unwrap_or(0);
+            let last = of.iter().map(|g| g.last_step).max().unwrap_or(0);
+            format!(
+                "{frames} frames of {topic} dropped in {} gaps between steps {first} and {last} \
+                 (the recording was behind the engine; recording.drop_when_behind)",
+                of.len()
+            )
+        })
+        .collect()
 }
 
 /// Reads and analyses `path`.
@@ -83,6 +131,7 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
         topic::STATE,
         topic::PROBE,
         topic::FAILURE,
+        topic::GAPS,
     ];
     let mut sample: Option<proto::Sample> = None;
     let mut n0 = 0.0;
@@ -94,6 +143,7 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
     let mut states = Vec::new();
     let mut probe_states = Vec::new();
     let mut trials = Vec::new();
+    let mut gaps = Vec::new();
     let (mut seen_contacts, mut seen_state) = (false, false);
     let mut relaxed: Vec<(proto::SampleState, proto::Particles, proto::Membrane)> = Vec::new();
     for item in rec.frames(&topics) {
@@ -123,6 +173,7 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
             }
             Frame::Probe(p) => probe_states.push(*p),
             Frame::Trial(t) => trials.push(*t),
+            Frame::Gap(g) => gaps.push(GapReport::from(&g)),
             _ => {}
         }
     }
@@ -185,5 +236,6 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
         failure: (!trials.is_empty()).then(|| surface(&trials, k_n)),
         missing,
         truncated: rec.truncation().map(|t| t.to_string()),
+        gaps,
     })
 }

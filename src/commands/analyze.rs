@@ -27,6 +27,9 @@ pub fn summary(a: &RecordingAnalysis) -> String {
     if let Some(why) = &a.truncated {
         t.push_str(&format!("warning: {why}\n"));
     }
+    for line in polypack::analysis::recording::gap_summary(&a.gaps) {
+        t.push_str(&format!("warning: {line}\n"));
+    }
     if let Some(s) = a.states.iter().rev().find(|s| s.relaxed) {
         t.push_str(&format!(
             "last relaxed state: σ1 = {:.4} MPa, σ3 = {:.4} MPa, N = {:.3}, d = {:.4}\n",

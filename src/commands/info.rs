@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use std::io::{self, Write};
 use std::process::ExitCode;
 
-use polypack::record::proto::{Event, EventKind};
+use polypack::record::proto::{Event, EventKind, Gap};
 use polypack::record::{Recording, Scan, TIME_SCALE, sim_time, topic};
 
 use crate::cli::InfoArgs;
@@ -29,7 +29,17 @@ pub fn run(args: &InfoArgs, _quiet: bool) -> anyhow::Result<ExitCode> {
         }
     }
 
-    let text = report(&recording, &scan, &events);
+    let mut gaps = Vec::new();
+    for item in recording.messages::<Gap>(topic::GAPS) {
+        match item {
+            Ok(gap) => gaps.push(gap),
+            Err(err) => {
+                event_error.get_or_insert(err);
+            }
+        }
+    }
+
+    let text = report(&recording, &scan, &events, &gaps);
     match io::stdout().lock().write_all(text.as_bytes()) {
         Err(err) if err.kind() != io::ErrorKind::BrokenPipe => {
             return Err(anyhow::Error::new(err).context("cannot write the report to stdout"));
@@ -42,6 +52,14 @@ pub fn run(args: &InfoArgs, _quiet: bool) -> anyhow::Result<ExitCode> {
         eprintln!(
             "warning: {path} is {t}. Every complete chunk before byte {} was read.",
             t.valid_bytes
+        );
+    }
+    let dropped: u64 = gaps.iter().map(|(_, g)| g.frames).sum();
+    if dropped > 0 {
+        eprintln!(
+            "warning: {path} lacks {dropped} frames that the recorder dropped while it was behind \
+             the engine ({} gaps, listed under \"gaps\")",
+            gaps.len()
         );
     }
     if let Some(first) = scan.damage.first() {
@@ -62,7 +80,12 @@ pub fn run(args: &InfoArgs, _quiet: bool) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn report(recording: &Recording, scan: &Scan, events: &[(u64, Event)]) -> String {
+fn report(
+    recording: &Recording,
+    scan: &Scan,
+    events: &[(u64, Event)],
+    gaps: &[(u64, Gap)],
+) -> String {
     let mut out = String::new();
     let mut row = |name: &str, value: String| {
         let _ = writeln!(out, "{name:<12} {value}");
@@ -200,6 +223,28 @@ fn report(recording: &Recording, scan: &Scan, events: &[(u64, Event)]) -> String
         }
         if events.len() > MAX_EVENTS {
             let _ = writeln!(out, "  … and {} more", events.len() - MAX_EVENTS);
+        }
+    }
+
+    if !gaps.is_empty() {
+        let _ = writeln!(out);
+        let dropped: u64 = gaps.iter().map(|(_, g)| g.frames).sum();
+        let _ = writeln!(
+            out,
+            "gaps         {} on {}: {dropped} frames dropped while the recording was behind the \
+             engine (recording.drop_when_behind)",
+            gaps.len(),
+            topic::GAPS
+        );
+        for (_, g) in gaps.iter().take(MAX_EVENTS) {
+            let _ = writeln!(
+                out,
+                "  {:<12} {:>7} frames  steps {} … {}  t = {} … {} t0",
+                g.topic, g.frames, g.first_step, g.last_step, g.first_time, g.last_time
+            );
+        }
+        if gaps.len() > MAX_EVENTS {
+            let _ = writeln!(out, "  … and {} more", gaps.len() - MAX_EVENTS);
         }
     }
 

@@ -69,10 +69,28 @@ pub fn particles_frame(run: &Run<'_>) -> proto::Particles {
 pub fn contacts_frame(run: &Run<'_>) -> proto::Contacts {
     let e = &run.engine;
     let cs = e.contacts();
+    let n = cs.len();
+    // Sized up front: recorded every step, the growth of 16 vectors showed in profiles.
+    let reals = || Vec::with_capacity(n);
     let mut m = proto::Contacts {
         step: e.step_count(),
         time: e.time(),
-        ..Default::default()
+        i: Vec::with_capacity(n),
+        j: Vec::with_capacity(n),
+        px: reals(),
+        py: reals(),
+        nx: reals(),
+        ny: reals(),
+        area: reals(),
+        delta: reals(),
+        xi: reals(),
+        r#fn: reals(),
+        ft: reals(),
+        c1x: reals(),
+        c1y: reals(),
+        c2x: reals(),
+        c2y: reals(),
+        sliding: Vec::with_capacity(n),
     };
     for c in cs {
         let o = &c.overlap;
@@ -101,12 +119,21 @@ pub fn membrane_frame(run: &Run<'_>) -> Option<proto::Membrane> {
     let mem = run.loading.membrane()?;
     let e = &run.engine;
     let pts = run.loading.points();
+    let n = pts.len();
     let mut m = proto::Membrane {
         step: e.step_count(),
         time: e.time(),
-        ..Default::default()
+        x: Vec::with_capacity(n),
+        y: Vec::with_capacity(n),
+        particle: Vec::with_capacity(n),
+        body_x: Vec::with_capacity(n),
+        body_y: Vec::with_capacity(n),
+        kind: Vec::with_capacity(n),
+        start_particle: Vec::with_capacity(n),
+        end_particle: Vec::with_capacity(n),
+        fx: Vec::with_capacity(n),
+        fy: Vec::with_capacity(n),
     };
-    let n = pts.len();
     let (s1, s3) = (run.loading.s1, run.loading.s3);
     for (a, seg) in mem.segments().iter().enumerate() {
         let c = mem.vertex(a);

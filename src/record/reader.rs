@@ -328,6 +328,14 @@ impl Recording {
         }
     }
 
+    /// The frames the recorder dropped because the recording was behind the engine (the
+    /// [`topic::GAPS`](super::topic::GAPS) messages, for topics the scene let it drop), with
+    /// their `log_time`. Empty for a lossless recording.
+    pub fn gaps(&self) -> Result<Vec<(u64, super::proto::Gap)>, RecordError> {
+        self.messages::<super::proto::Gap>(super::topic::GAPS)
+            .collect()
+    }
+
     /// The messages of several topics in one pass, decoded by their schema into [`Frame`]s, in
     /// file (= time) order. [`FrameAt::topic`] is the index into `topics`.
     pub fn frames(&self, topics: &[&str]) -> Frames {
