@@ -81,7 +81,13 @@ fn a_good_recording_is_described() {
         particles.split_whitespace().nth(2) == Some("18"),
         "{particles}"
     );
-    assert!(text(&out.stderr).is_empty(), "{}", text(&out.stderr));
+    // The synthetic run ends with one gap (dropped frames): listed, and the only warning.
+    assert!(stdout.contains("gaps         1 on /gaps"), "{stdout}");
+    let stderr = text(&out.stderr);
+    assert!(
+        stderr.lines().count() == 1 && stderr.contains("frames that the recorder dropped"),
+        "{stderr}"
+    );
 }
 
 #[test]
