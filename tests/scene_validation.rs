@@ -971,3 +971,99 @@ fn recording_policies_are_parsed_and_checked() {
     );
     assert!(bad.contains("recording.checkpoint"), "{bad}");
 }
+
+#[test]
+fn recording_compression_chunks_buffer_and_drops_are_parsed_and_checked() {
+    use polypack::record::Compression;
+    let default = parse(MINIMAL).expect("valid").recording;
+    assert_eq!(default.compression, Compression::DEFAULT);
+    assert_eq!((default.chunk_kib, default.buffer_mib), (1024, 256));
+    assert!(default.drop_when_behind.is_empty(), "lossless by default");
+
+    let ok = parse(
+        "[recording]\ncompression = \"zstd -3\"\nchunk_kib = 256\nbuffer_mib = 1\n\
+         drop_when_behind = [\"contacts\", \"/particles\", \"contacts\"]\n[[stages]]\nkind = \"relax\"\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(ok.recording.compression, Compression::Zstd { level: -3 });
+    assert_eq!((ok.recording.chunk_kib, ok.recording.buffer_mib), (256, 1));
+    assert_eq!(ok.recording.drop_when_behind, ["contacts", "particles"]);
+    // The resolved configuration keeps every recording key and reads back the same.
+    let again = parse(&ok.resolved_toml()).expect("the resolved scene");
+    assert_eq!(again.recording, ok.recording);
+    for (text, want) in [
+        ("zstd", Compression::Zstd { level: 3 }),
+        ("zstd 22", Compression::Zstd { level: 22 }),
+        ("lz4", Compression::Lz4),
+        ("none", Compression::None),
+    ] {
+        let scene = parse(&format!(
+            "[recording]\ncompression = \"{text}\"\n[[stages]]\nkind = \"relax\"\n"
+        ))
+        .unwrap_or_else(|e| panic!("{text}: {e}"));
+        assert_eq!(scene.recording.compression, want, "{text}");
+    }
+
+    let bad = |body: &str| -> Vec<String> {
+        problems(&format!(
+            "[recording]\n{body}\n[[stages]]\nkind = \"relax\"\n"
+        ))
+        .iter()
+        .map(|p| p.to_string())
+        .collect()
+    };
+    for level in ["zstd 0", "zstd 23", "zstd -8", "gzip", "zstd fast"] {
+        let p = bad(&format!("compression = \"{level}\""));
+        assert!(
+            p.len() == 1
+                && p[0].starts_with("recording.compression")
+                && p[0].contains(level)
+                && p[0].contains("-7 ≤ N ≤ 22")
+                && p[0].contains("\"lz4\""),
+            "{level}: {p:?}"
+        );
+    }
+    for (body, key, range) in [
+        (
+            "chunk_kib = 8",
+            "recording.chunk_kib = 8",
+            "16 ≤ chunk_kib ≤ 65536",
+        ),
+        (
+            "chunk_kib = -1",
+            "recording.chunk_kib = -1",
+            "16 ≤ chunk_kib ≤ 65536",
+        ),
+        (
+            "buffer_mib = 0",
+            "recording.buffer_mib = 0",
+            "1 ≤ buffer_mib ≤ 65536",
+        ),
+        (
+            "buffer_mib = 100000",
+            "recording.buffer_mib = 100000",
+            "(MiB)",
+        ),
+        (
+            "chunk_kib = 4096\nbuffer_mib = 8",
+            "recording.buffer_mib = 8",
+            "at least 4 chunks of recording.chunk_kib = 4096",
+        ),
+        (
+            "drop_when_behind = [\"events\"]",
+            "recording.drop_when_behind = \"events\"",
+            "\"particles\", \"contacts\", \"membrane\", \"state\"",
+        ),
+    ] {
+        let p = bad(body);
+        assert!(
+            p.len() == 1 && p[0].starts_with(key) && p[0].contains(range),
+            "{body}: {p:?}"
+        );
+    }
+    // A list is required: a bare string is a parse error that names the key.
+    let err = parse("[recording]\ndrop_when_behind = \"contacts\"\n[[stages]]\nkind = \"relax\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("drop_when_behind"), "{err}");
+}
