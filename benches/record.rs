@@ -1,30 +1,53 @@
-//! Recorder write speed and replay read speed, in MB/s of encoded (protobuf) message bytes, for
-//! /particles frames of a 10 × 10 and a 100 × 100 sample.
+//! The recorder alone, on real frames: write speed and file size per chunk compression, with 1
+//! and 2 chunk threads, and replay speed.
 //!
-//! Write: `Recorder::create` → `log` every frame → `finish` (summary, fsync), timed on the
-//! engine's thread, so it includes waiting for the writer whenever the queue is full: the rate
-//! a simulation producing frames faster than the disk takes would see. Read: a full replay with
-//! `Recording::messages`, decoding every frame.
+//! The frames are those of the bundled scene's 10 × 10 sample recorded every step (particles,
+//! contacts, membrane, state) through a 0.1 t0 isotropic ramp, 2 500 steps, taken from an
+//! uncompressed recording made in-process first and held in memory. Write: `Recorder::create`
+//! → `log` every frame → `finish` (summary, fsync), timed on the logging thread, so it includes
+//! waiting whenever the buffer is full: the rate at which a simulation that produces frames
+//! faster than that can go. MB/s are of encoded (protobuf) message bytes. Replay: a full pass
+//! with `Recording::frames`, decoding every message.
 //!
-//! `cargo bench --bench record`; the file goes to `$POLYPACK_BENCH_DIR` or the temp directory.
+//! `cargo bench --bench record`; the files go to `$POLYPACK_BENCH_DIR` or the temp directory.
+//! `POLYPACK_BENCH_REPEAT` sets the runs per line (median; default 3).
 
 use std::hint::black_box;
-use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::path::Path;
+use std::time::Instant;
 
-use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
-use prost::Message;
+use polypack::protocol::execute::{Options, execute};
+use polypack::record::{
+    Compression, FrameAt, Recorder, Recording, RecordingInfo, WriterOptions, topic,
+};
+use polypack::scene::Scene;
 
-use polypack::record::proto::Particles;
-use polypack::record::synthetic::Synthetic;
-use polypack::record::{Recorder, Recording, RecordingInfo, WriterOptions, topic};
+const SCENE: &str = r#"
+[sample]
+nx = 10
+ny = 10
+seed = 3
 
-fn frames(side: u32, count: u64) -> Vec<Particles> {
-    let mut synthetic = Synthetic::new(side, side, 1);
-    (0..count)
-        .map(|k| synthetic.particles(k, k as f64 * 1e-3))
-        .collect()
-}
+[[stages]]
+kind = "isotropic"
+pressure = 0.5
+ramp_time = 0.1
+relax = false
+
+[recording]
+particles = "every step"
+contacts = "every step"
+membrane = "every step"
+state = "every step"
+compression = "none"
+"#;
+
+const TOPICS: [&str; 4] = [
+    topic::PARTICLES,
+    topic::CONTACTS,
+    topic::MEMBRANE,
+    topic::STATE,
+];
 
 fn bench_dir() -> tempfile::TempDir {
     match std::env::var_os("POLYPACK_BENCH_DIR") {
@@ -34,86 +57,122 @@ fn bench_dir() -> tempfile::TempDir {
     .expect("a directory for the benchmark recordings")
 }
 
-fn write(path: &PathBuf, frames: Vec<Particles>, options: &WriterOptions) {
+/// The frames of a real every-step run.
+fn real_frames(dir: &Path) -> Vec<FrameAt> {
+    let scene = Scene::from_toml_str(SCENE, "record-bench.toml").expect("the bench scene");
+    let path = dir.join("source.mcap");
+    execute(
+        &scene,
+        Options {
+            recording: Some(path.clone()),
+            ..Options::default()
+        },
+    )
+    .expect("the run");
+    let frames = Recording::open(&path)
+        .expect("open")
+        .frames(&TOPICS)
+        .collect::<Result<Vec<_>, _>>()
+        .expect("frames");
+    std::fs::remove_file(&path).expect("remove the source");
+    frames
+}
+
+fn write(path: &Path, frames: &[FrameAt], options: &WriterOptions) -> (f64, u64) {
     let info = RecordingInfo {
         scene_name: "bench.toml".to_owned(),
         ..RecordingInfo::default()
     };
+    let frames = frames.to_vec();
+    let started = Instant::now();
     let mut recorder = Recorder::create(path, &info, options.clone()).expect("create");
-    for frame in frames {
-        let t = frame.time;
-        recorder.log(topic::PARTICLES, t, frame).expect("log");
+    for f in frames {
+        recorder
+            .log(
+                TOPICS[f.topic],
+                polypack::record::sim_time(f.log_time),
+                f.frame,
+            )
+            .expect("log");
     }
-    recorder.finish().expect("finish");
+    let stats = recorder.finish().expect("finish");
+    (started.elapsed().as_secs_f64(), stats.file_bytes)
 }
 
-fn record(c: &mut Criterion) {
-    let dir = bench_dir();
-    // About 10 MB (10 × 10) and 50 MB (100 × 100) of frames per recording.
-    for (side, count) in [(10u32, 2000u64), (100, 100)] {
-        let frames = frames(side, count);
-        let bytes: u64 = frames.iter().map(|f| f.encoded_len() as u64).sum();
-        let path = dir.path().join(format!("particles-{side}x{side}.mcap"));
-        let mut group = c.benchmark_group(format!("record/particles {side}x{side}"));
-        group.sample_size(10);
-        group.measurement_time(Duration::from_secs(8));
-        group.throughput(Throughput::Bytes(bytes));
-        for (name, options) in [
-            ("write zstd", WriterOptions::default()),
-            (
-                "write zstd, 1 worker",
-                WriterOptions {
-                    workers: 1,
-                    ..WriterOptions::default()
-                },
-            ),
-        ] {
-            group.bench_function(name, |b| {
-                b.iter_batched(
-                    || frames.clone(),
-                    |frames| write(&path, frames, &options),
-                    BatchSize::PerIteration,
-                )
-            });
-        }
-        write(&path, frames.clone(), &WriterOptions::default());
-        group.bench_function("replay", |b| {
-            b.iter(|| {
-                let recording = Recording::open(&path).expect("open");
-                let mut n = 0;
-                for item in recording.messages::<Particles>(topic::PARTICLES) {
-                    let (_, frame) = item.expect("frame");
-                    n += black_box(frame).x.len();
-                }
-                assert_eq!(n, (side * side) as usize * count as usize);
-            })
-        });
-        group.finish();
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
 
-        // One plain line per size for reports (criterion prints its own statistics above).
-        let started = Instant::now();
-        write(&path, frames.clone(), &WriterOptions::default());
-        let written = started.elapsed();
-        let file = std::fs::metadata(&path).expect("file").len();
-        let started = Instant::now();
-        let recording = Recording::open(&path).expect("open");
-        let mut n = 0;
-        for item in recording.messages::<Particles>(topic::PARTICLES) {
-            black_box(item.expect("frame"));
-            n += 1;
+fn main() {
+    let repeat: usize = std::env::var("POLYPACK_BENCH_REPEAT")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(3)
+        .max(1);
+    let dir = bench_dir();
+    let frames = real_frames(dir.path());
+    let bytes: u64 = frames.iter().map(|f| f.frame.encoded_len() as u64).sum();
+    let mb = bytes as f64 / 1e6;
+    println!(
+        "{} frames of a 10 × 10 every-step run, {mb:.1} MB encoded; load average {}",
+        frames.len(),
+        std::fs::read_to_string("/proc/loadavg")
+            .unwrap_or_default()
+            .trim()
+    );
+    println!("| compression | file / encoded | write MB/s, 1 thread | write MB/s, 2 threads |");
+    println!("|---|---:|---:|---:|");
+    let path = dir.path().join("bench.mcap");
+    for text in [
+        "none", "lz4", "zstd -7", "zstd -5", "zstd -3", "zstd -1", "zstd 1", "zstd 2", "zstd 3",
+        "zstd 6", "zstd 9",
+    ] {
+        let compression = Compression::parse(text).expect("a setting");
+        let mut file = 0;
+        let mut rates = Vec::new();
+        for workers in [1, 2] {
+            let options = WriterOptions {
+                compression,
+                workers,
+                flush_interval: None,
+                ..WriterOptions::default()
+            };
+            let walls: Vec<f64> = (0..repeat)
+                .map(|_| {
+                    let (wall, size) = write(&path, &frames, &options);
+                    file = size;
+                    wall
+                })
+                .collect();
+            rates.push(mb / median(walls));
         }
-        let read = started.elapsed();
-        let mb = bytes as f64 / 1e6;
         println!(
-            "particles {side}x{side}: {count} frames, {mb:.1} MB encoded, file {:.1} MB \
-             (zstd ratio {:.2}); write {:.0} MB/s, replay {:.0} MB/s ({n} frames)",
-            file as f64 / 1e6,
+            "| {text} | {:.3} | {:.0} | {:.0} |",
             file as f64 / bytes as f64,
-            mb / written.as_secs_f64(),
-            mb / read.as_secs_f64(),
+            rates[0],
+            rates[1]
         );
     }
-}
 
-criterion_group!(benches, record);
-criterion_main!(benches);
+    let options = WriterOptions::default();
+    write(&path, &frames, &options);
+    let walls: Vec<f64> = (0..repeat)
+        .map(|_| {
+            let started = Instant::now();
+            let recording = Recording::open(&path).expect("open");
+            let mut n = 0;
+            for item in recording.frames(&TOPICS) {
+                black_box(item.expect("frame"));
+                n += 1;
+            }
+            assert_eq!(n, frames.len());
+            started.elapsed().as_secs_f64()
+        })
+        .collect();
+    println!(
+        "replay ({}): {:.0} MB/s",
+        options.compression.spelling(),
+        mb / median(walls)
+    );
+}

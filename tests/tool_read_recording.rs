@@ -117,6 +117,8 @@ struct Expected {
     /// Per /contacts frame: time, relaxed, count, mean |n_y|.
     contacts: Vec<(f64, bool, usize, Option<f64>)>,
     events: Vec<&'static str>,
+    /// Per /gaps message: topic, frames, first and last step.
+    gaps: Vec<(String, u64, u64, u64)>,
 }
 
 fn read_with_rust(path: &Path) -> Expected {
@@ -161,12 +163,19 @@ fn read_with_rust(path: &Path) -> Expected {
                 .as_str_name()
         })
         .collect();
+    let gaps = rec
+        .gaps()
+        .expect("the /gaps messages")
+        .into_iter()
+        .map(|(_, g)| (g.topic, g.frames, g.first_step, g.last_step))
+        .collect();
     Expected {
         times,
         particles: particles.unwrap_or(0),
         x_sum,
         contacts,
         events,
+        gaps,
     }
 }
 
@@ -200,6 +209,19 @@ fn check(py: &Json, want: &Expected) {
     }
     let events: Vec<&str> = py["events"].arr().iter().map(Json::str).collect();
     assert_eq!(events, want.events, "event kinds in order");
+    let gaps: Vec<(String, u64, u64, u64)> = py["gaps"]
+        .arr()
+        .iter()
+        .map(|g| {
+            (
+                g["topic"].str().to_owned(),
+                g["frames"].num() as u64,
+                g["first_step"].num() as u64,
+                g["last_step"].num() as u64,
+            )
+        })
+        .collect();
+    assert_eq!(gaps, want.gaps, "gaps");
 }
 
 #[test]
@@ -249,6 +271,23 @@ fn python_example_reads_a_truncated_recording_up_to_the_cut() {
     assert!(!py["stopped"].str().is_empty(), "says why it stopped");
     assert_eq!(py["last_time"].num(), *want.times.last().unwrap());
     check(&py, &want);
+}
+
+#[test]
+fn python_example_reports_the_gaps() {
+    use polypack::record::synthetic::{Synthetic, write_run};
+    use polypack::record::{Recorder, RecordingInfo, WriterOptions};
+    let Some(python) = python() else { return };
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("gaps.mcap");
+    let info = RecordingInfo::default();
+    let mut recorder = Recorder::create(&path, &info, WriterOptions::default()).expect("create");
+    // A synthetic run ends with a gap message, as a recorder that dropped frames writes it.
+    write_run(&mut recorder, &mut Synthetic::new(3, 3, 8), 3, 2).expect("log");
+    recorder.finish().expect("finish");
+    let want = read_with_rust(&path);
+    assert_eq!(want.gaps.len(), 1, "the synthetic gap");
+    check(&read_with_python(&python, &path), &want);
 }
 
 /// Just enough JSON for what `json.dumps` prints.

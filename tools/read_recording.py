@@ -28,6 +28,7 @@ particle_times, positions = [], []  # per /particles frame: t, and an array (par
 contact_times, normals = [], []  # per /contacts frame: log_time, and n̂ as (contacts, 2)
 relaxed_log_times = set()  # log_time of every /state with relaxed = true
 events = []  # (t, kind name, stage name, message) per /events message
+gaps = []  # per /gaps message: frames of a topic the recorder dropped while it was behind
 messages, last_log_time, stopped = 0, 0, None
 with open(args.recording, "rb") as f:
     reader = NonSeekingReader(f, decoder_factories=[DecoderFactory()])
@@ -47,6 +48,12 @@ with open(args.recording, "rb") as f:
                 # Enum values arrive as ints; the schema in the file knows their names.
                 kind = m.DESCRIPTOR.fields_by_name["kind"].enum_type.values_by_number[m.kind]
                 events.append((t, kind.name, m.stage_name, m.message))
+            elif channel.topic == "/gaps":
+                # Only topics the scene lets the recorder drop (recording.drop_when_behind) have
+                # gaps: every frame of that topic from first_step to last_step is missing.
+                gaps.append({"topic": m.topic, "frames": m.frames, "first_step": m.first_step,
+                             "last_step": m.last_step, "first_time": m.first_time,
+                             "last_time": m.last_time})
     except Exception as error:  # the file ends early (or is damaged): keep what was read
         stopped = type(error).__name__ + (f": {error}" if str(error) else "")
 
@@ -79,6 +86,7 @@ if args.json:
         "x_sum": float(np.cumsum(xy[:, :, 0])[-1]) if xy.size else 0.0,
         "contacts": contacts,
         "events": [kind for _, kind, _, _ in events],
+        "gaps": gaps,
     }, allow_nan=False))
 else:
     print(f"{args.recording}: {messages} messages up to t = {last_log_time / 1e9:g} t0")
@@ -97,6 +105,12 @@ else:
         ny = "-" if c["mean_abs_ny"] is None else f"{c['mean_abs_ny']:.4f}"
         print(f"  {'*' if c['relaxed'] else ' '} t = {c['time']:<10g} {c['count']:4d} contacts, "
               f"mean |n_y| = {ny}, per 30° from 0°: {hist.tolist()}")
+    if gaps:
+        print(f"/gaps: {sum(g['frames'] for g in gaps)} frames dropped while the recording was "
+              f"behind the engine, in {len(gaps)} gaps")
+        for g in gaps:
+            print(f"  {g['topic']:<12} {g['frames']:6d} frames, steps {g['first_step']} .. "
+                  f"{g['last_step']} (t = {g['first_time']:g} .. {g['last_time']:g} t0)")
     print(f"/events: {len(events)}")
     for t, kind, stage, text in events:
         print(f"  t = {t:<10g} {kind.removeprefix('EVENT_KIND_'):<14} {stage:<10} {text}")

@@ -183,13 +183,33 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         print!("{text}");
         write("failure.txt", &text)?;
     }
-    if let (Some((path, stats)), false) = (&done.recording, quiet) {
-        eprintln!(
-            "recording {}: {} messages, {:.1} MB",
-            path.display(),
-            stats.messages,
-            stats.file_bytes as f64 / 1e6
-        );
+    if let Some((path, stats)) = &done.recording {
+        if !quiet {
+            eprintln!(
+                "recording {}: {} messages, {:.1} MB",
+                path.display(),
+                stats.messages,
+                stats.file_bytes as f64 / 1e6
+            );
+        }
+        // Worth saying even when quiet: the recording cost the run time, or frames.
+        if stats.blocked.as_secs_f64() >= 0.1 * wall.as_secs_f64().max(1.0) {
+            eprintln!(
+                "recording: the run waited {:.1} s of its {:.1} s for the recording (see \
+                 docs/recording.md: a faster [recording] compression, or drop_when_behind)",
+                stats.blocked.as_secs_f64(),
+                wall.as_secs_f64()
+            );
+        }
+        if stats.dropped > 0 {
+            eprintln!(
+                "recording: {} frames dropped while the recording was behind, in {} gaps \
+                 (listed by `polypack info {}`)",
+                stats.dropped,
+                stats.gaps,
+                path.display()
+            );
+        }
     }
     if let (Some(dir), false) = (&out_dir, quiet) {
         eprintln!("results written to {}", dir.display());

@@ -1,0 +1,209 @@
+//! What recording costs a whole run: wall time of `polypack run` with the recording off, with
+//! the default policy, and with every topic every step, on the bundled scene (10 × 10, 51 401
+//! steps) and on a 32 × 32 sample (two 0.1 t0 ramps, 5001 steps), with 1 and 2 threads
+//! (`RAYON_NUM_THREADS`); then every step with each chunk compression on the bundled scene.
+//! Each line: wall time (median of the repeats), CPU time (user + system, of that run), file
+//! size and MB per t0 of simulated time. The numbers in docs/recording.md come from here.
+//!
+//! `cargo bench --bench recording` (about 10 minutes on 2 idle cores). Environment:
+//! `POLYPACK_BENCH_REPEAT` (runs per line, default 1), `POLYPACK_BENCH_DIR` (where the
+//! recordings go, default the temp directory; they are deleted after each line),
+//! `POLYPACK_BENCH_ONLY` (a substring: only the lines whose label contains it).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+const EVERY_STEP: &str = "particles = \"every step\"\ncontacts = \"every step\"\n\
+                          membrane = \"every step\"\nstate = \"every step\"\n";
+
+const BIG: &str = r#"
+[sample]
+nx = 32
+ny = 32
+seed = 3
+
+[[stages]]
+name = "isotropic compression"
+kind = "isotropic"
+pressure = 0.5
+ramp_time = 0.1
+relax = false
+
+[[stages]]
+name = "axial loading"
+kind = "axial"
+sigma1 = 1.5
+ramp_time = 0.1
+relax = false
+"#;
+
+/// The bundled scene without its `[output]` table (the bench chooses where the file goes).
+fn bundled() -> String {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/biaxial.toml");
+    let text = std::fs::read_to_string(path).expect("scenes/biaxial.toml");
+    match text.find("[output]") {
+        Some(at) => text[..at].to_owned(),
+        None => text,
+    }
+}
+
+struct Line {
+    label: String,
+    scene: String,
+    threads: &'static str,
+    /// Write a recording (`--out`); without it nothing is recorded.
+    record: bool,
+}
+
+struct Measured {
+    wall: f64,
+    cpu: Option<f64>,
+    file_bytes: u64,
+    sim_time: f64,
+}
+
+fn run(line: &Line, dir: &Path) -> Measured {
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, &line.scene).expect("write the scene");
+    let out = dir.join("out");
+    let _ = std::fs::remove_dir_all(&out);
+    // /usr/bin/time reports the CPU time of the run; without it only the wall time is known.
+    let timed = Path::new("/usr/bin/time").exists();
+    let mut command = if timed {
+        let mut c = Command::new("/usr/bin/time");
+        c.args(["-f", "CPU %U %S"])
+            .arg(env!("CARGO_BIN_EXE_polypack"));
+        c
+    } else {
+        Command::new(env!("CARGO_BIN_EXE_polypack"))
+    };
+    command
+        .args(["--quiet", "run"])
+        .arg(&scene)
+        .env("RAYON_NUM_THREADS", line.threads);
+    if line.record {
+        command.arg("--out").arg(&out);
+    }
+    let started = Instant::now();
+    let output = command.output().expect("polypack runs");
+    let wall = started.elapsed().as_secs_f64();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{}: {stderr}", line.label);
+    let cpu = stderr.lines().find_map(|l| {
+        let mut f = l.strip_prefix("CPU ")?.split_whitespace();
+        Some(f.next()?.parse::<f64>().ok()? + f.next()?.parse::<f64>().ok()?)
+    });
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let steps_line = stdout
+        .lines()
+        .find(|l| l.contains(" steps in "))
+        .unwrap_or("");
+    let mut measured = Measured {
+        wall,
+        cpu,
+        file_bytes: 0,
+        sim_time: 0.0,
+    };
+    let path = out.join("run.mcap");
+    if let Ok(meta) = std::fs::metadata(&path) {
+        measured.file_bytes = meta.len();
+        let rec = polypack::record::Recording::open(&path).expect("the recording");
+        if let Some((a, b)) = rec.statistics().and_then(|s| s.time_span) {
+            measured.sim_time = polypack::record::sim_time(b - a);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    if steps_line.is_empty() {
+        eprintln!("{}: no summary line", line.label);
+    }
+    measured
+}
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    xs[xs.len() / 2]
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; a filter argument is not supported (use the variable).
+    let repeat: usize = std::env::var("POLYPACK_BENCH_REPEAT")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(1)
+        .max(1);
+    let only = std::env::var("POLYPACK_BENCH_ONLY").unwrap_or_default();
+    let base_dir: PathBuf = std::env::var_os("POLYPACK_BENCH_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(std::env::temp_dir);
+    let dir = tempfile::tempdir_in(base_dir).expect("a bench directory");
+
+    let mut lines = Vec::new();
+    for (name, scene) in [("bundled 10×10", bundled()), ("32×32", BIG.to_owned())] {
+        for threads in ["1", "2"] {
+            lines.push(Line {
+                label: format!("{name}, {threads} thread(s), recording off"),
+                scene: scene.clone(),
+                threads,
+                record: false,
+            });
+            lines.push(Line {
+                label: format!("{name}, {threads} thread(s), default policy"),
+                scene: scene.clone(),
+                threads,
+                record: true,
+            });
+            lines.push(Line {
+                label: format!("{name}, {threads} thread(s), every step"),
+                scene: format!("{scene}\n[recording]\n{EVERY_STEP}"),
+                threads,
+                record: true,
+            });
+        }
+    }
+    for compression in [
+        "none", "lz4", "zstd -5", "zstd -1", "zstd 1", "zstd 3", "zstd 6",
+    ] {
+        lines.push(Line {
+            label: format!("bundled 10×10, 2 thread(s), every step, {compression}"),
+            scene: format!(
+                "{}\n[recording]\n{EVERY_STEP}compression = \"{compression}\"\n",
+                bundled()
+            ),
+            threads: "2",
+            record: true,
+        });
+    }
+
+    let load = || std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    println!("load average before: {}", load().trim());
+    println!("| run | wall s (median of {repeat}) | CPU s | file MB | MB per t0 |");
+    println!("|---|---:|---:|---:|---:|");
+    for line in lines.iter().filter(|l| l.label.contains(&only)) {
+        let runs: Vec<Measured> = (0..repeat).map(|_| run(line, dir.path())).collect();
+        let wall = median(runs.iter().map(|m| m.wall).collect());
+        let cpu = runs
+            .iter()
+            .map(|m| m.cpu)
+            .collect::<Option<Vec<f64>>>()
+            .map(median);
+        let last = runs.last().expect("one run at least");
+        let mb = last.file_bytes as f64 / 1e6;
+        println!(
+            "| {} | {wall:.2} | {} | {} | {} |",
+            line.label,
+            cpu.map_or("?".to_owned(), |c| format!("{c:.2}")),
+            if line.record {
+                format!("{mb:.1}")
+            } else {
+                "-".to_owned()
+            },
+            if last.sim_time > 0.0 {
+                format!("{:.1}", mb / last.sim_time)
+            } else {
+                "-".to_owned()
+            },
+        );
+    }
+    println!("load average after: {}", load().trim());
+}
