@@ -1,91 +1,125 @@
 //! The recorder's threads, behind [`Recorder`](super::Recorder):
 //!
 //! ```text
-//! engine ──frames──▶ dispatcher ──chunks──▶ pool (encode, CRC, compress) ──▶ writer (in order)
+//! engine ──messages──▶ open chunk ──chunks──▶ pool (encode, CRC, compress) ──▶ writer (in order)
 //! ```
 //!
-//! - The *dispatcher* gives each topic its channel, numbers the messages and cuts them into
-//!   chunks: at the chunk size, at every `end_chunk` and after the flush interval.
+//! - The engine's thread puts each message into the *open chunk* (under one lock, with no
+//!   thread to wake) and hands the chunk to the pool when it is full, at every `end_chunk`, or
+//!   — from a small *flusher* thread — after the flush interval.
 //! - The *pool* builds each chunk on its own thread: protobuf encoding, the CRC, compression,
-//!   the message indexes. Chunks are independent, so any number are built at once.
+//!   the message indexes. Chunks are independent, so as many are built at once as the pool has
+//!   threads.
 //! - The *writer* puts the finished chunks back in order and writes each one whole, with its
 //!   message indexes, then hands it to the operating system. A killed run therefore leaves only
 //!   complete chunks before the cut, and every stream reader recovers them.
 //!
-//! One [`Gate`] bounds the memory of all three: the engine reserves each message's encoded size
-//! before queueing it, and the writer gives it back once the message's chunk is written.
+//! One budget ([`Shared`]) bounds the memory of all of them: the engine reserves each message's
+//! encoded size before it goes into the open chunk, and the writer gives it back once the
+//! message's chunk is written.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
-use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
+use std::sync::mpsc::{Receiver, Sender};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use mcap::records::{self, MessageHeader, op};
+use mcap::records::{self, MessageHeader};
 
-use super::frame::{Frame, FrameKind};
+use super::frame::Frame;
 use super::mcap_out::{self, MESSAGE_OVERHEAD, SummaryParts};
 use super::writer::{Compression, TopicStats};
-use super::{ENCODING, RecordError, file_descriptor_set};
+use super::{RecordError, file_descriptor_set};
 
-/// What the engine's thread sends to the dispatcher.
-#[expect(
-    clippy::large_enum_variant,
-    reason = "a queue slot holds one frame's inline part (~400 B); boxing would allocate per message"
-)]
-pub(crate) enum Command {
-    Channel {
-        topic: String,
-        kind: FrameKind,
-    },
-    Message {
-        slot: u16,
-        log_time: u64,
-        frame: Frame,
-        /// Encoded length of `frame`.
-        size: u64,
-    },
-    EndChunk,
+/// One message on its way into a chunk.
+pub(crate) struct Queued {
+    pub channel: u16,
+    pub sequence: u32,
+    pub log_time: u64,
+    pub frame: Frame,
+    /// Encoded length of `frame`.
+    pub size: u64,
 }
 
-/// The memory bound shared by the engine's thread (which reserves) and the writer (which
-/// releases): bytes of encoded messages queued, being built into chunks, or compressed and
-/// waiting for their turn to be written.
-pub(crate) struct Gate {
+/// What the engine's thread, the flusher and the writer share: the byte budget and the chunk
+/// being filled.
+pub(crate) struct Shared {
     capacity: u64,
-    state: Mutex<GateState>,
+    state: Mutex<State>,
+    /// Signalled when the writer gives bytes back (or stops).
     freed: Condvar,
+    /// Signalled when a chunk starts, and at the end, for the flusher.
+    started: Condvar,
 }
 
-#[derive(Default)]
-struct GateState {
+struct State {
+    /// Bytes reserved: messages in the open chunk, in chunks being built, in chunks waiting to
+    /// be written.
     held: u64,
     peak: u64,
     /// The writer stopped (an error): nothing will be released any more.
     closed: bool,
+    /// No more messages: the flusher ends.
+    finished: bool,
+    chunk: OpenChunk,
 }
 
-/// What [`Gate::admit`] did.
-pub(crate) enum Admit {
-    /// Reserved at once.
-    Now,
-    /// Reserved after waiting for the writer.
-    Waited(Duration),
-    /// Not reserved: the buffer is full and the caller would not wait.
+#[derive(Default)]
+struct OpenChunk {
+    /// Schema and channel records of the channels that start in this chunk.
+    prefix: Vec<u8>,
+    messages: Vec<Queued>,
+    bytes: u64,
+    /// When its first message came.
+    started: Option<Instant>,
+    /// Index of this chunk in the file's order.
+    index: u64,
+}
+
+impl OpenChunk {
+    /// The chunk, if it has messages, and a fresh one in its place.
+    fn take(&mut self) -> Option<Job> {
+        if self.messages.is_empty() {
+            return None;
+        }
+        let job = Job {
+            index: self.index,
+            prefix: std::mem::take(&mut self.prefix),
+            messages: std::mem::take(&mut self.messages),
+            bytes: std::mem::take(&mut self.bytes),
+        };
+        self.index += 1;
+        self.started = None;
+        Some(job)
+    }
+}
+
+/// What [`Shared::offer`] did.
+pub(crate) enum Offer {
+    /// Taken, after waiting this long for the writer (zero: at once); and the chunk it filled.
+    Taken(Duration, Option<Job>),
+    /// Not taken: the buffer is full and the caller would not wait.
     Full,
     /// The writer has stopped.
     Closed,
 }
 
-impl Gate {
+impl Shared {
     pub fn new(capacity: u64) -> Self {
-        Gate {
+        Shared {
             capacity: capacity.max(1),
-            state: Mutex::new(GateState::default()),
+            state: Mutex::new(State {
+                held: 0,
+                peak: 0,
+                closed: false,
+                finished: false,
+                chunk: OpenChunk::default(),
+            }),
             freed: Condvar::new(),
+            started: Condvar::new(),
         }
     }
 
@@ -93,39 +127,69 @@ impl Gate {
         self.capacity
     }
 
-    fn lock(&self) -> MutexGuard<'_, GateState> {
+    fn lock(&self) -> MutexGuard<'_, State> {
         // The state stays consistent whatever panicked while holding the lock.
         self.state.lock().unwrap_or_else(|e| e.into_inner())
     }
 
-    /// Reserves `bytes` if they fit under `limit` (a message larger than everything fits into
-    /// an empty buffer); otherwise waits for the writer when `wait`, or gives up.
-    pub fn admit(&self, bytes: u64, limit: u64, wait: bool) -> Admit {
-        let fits = |s: &GateState| s.held == 0 || s.held.saturating_add(bytes) <= limit;
+    /// Puts `message` into the open chunk if its bytes fit into the buffer under `limit` (a
+    /// message larger than everything fits into an empty buffer); otherwise waits for the
+    /// writer when `wait`, or gives up. Returns the chunk when this message filled it to
+    /// `chunk_size`.
+    pub fn offer(&self, message: Queued, limit: u64, wait: bool, chunk_size: u64) -> Offer {
+        let bytes = message.size + MESSAGE_OVERHEAD;
+        let fits = |s: &State| s.held == 0 || s.held.saturating_add(bytes) <= limit;
         let mut s = self.lock();
-        if s.closed {
-            return Admit::Closed;
-        }
-        let mut waited = None;
-        if !fits(&s) {
+        let mut waited = Duration::ZERO;
+        if !s.closed && !fits(&s) {
             if !wait {
-                return Admit::Full;
+                return Offer::Full;
             }
-            let started = Instant::now();
+            let since = Instant::now();
             while !s.closed && !fits(&s) {
                 s = self.freed.wait(s).unwrap_or_else(|e| e.into_inner());
             }
-            if s.closed {
-                return Admit::Closed;
-            }
-            waited = Some(started.elapsed());
+            waited = since.elapsed();
+        }
+        if s.closed {
+            return Offer::Closed;
         }
         s.held += bytes;
         s.peak = s.peak.max(s.held);
-        match waited {
-            Some(d) => Admit::Waited(d),
-            None => Admit::Now,
-        }
+        let chunk = &mut s.chunk;
+        chunk.messages.push(message);
+        chunk.bytes += bytes;
+        let job = if chunk.bytes >= chunk_size {
+            chunk.take()
+        } else {
+            if chunk.started.is_none() {
+                chunk.started = Some(Instant::now());
+                self.started.notify_one();
+            }
+            None
+        };
+        Offer::Taken(waited, job)
+    }
+
+    /// Appends records (schema, channel) for the open chunk to carry before its messages.
+    pub fn prefix(&self, write: impl FnOnce(&mut Vec<u8>)) {
+        write(&mut self.lock().chunk.prefix);
+    }
+
+    /// The open chunk, ended now.
+    pub fn end_chunk(&self) -> Option<Job> {
+        self.lock().chunk.take()
+    }
+
+    /// The last chunk, and how many chunks there are in all; the flusher is told to stop.
+    pub fn finish(&self) -> (Option<Job>, u64) {
+        let mut s = self.lock();
+        s.finished = true;
+        let job = s.chunk.take();
+        let chunks = s.chunk.index;
+        drop(s);
+        self.started.notify_all();
+        (job, chunks)
     }
 
     fn release(&self, bytes: u64) {
@@ -154,7 +218,6 @@ impl Gate {
 #[derive(Clone)]
 pub(crate) struct Settings {
     pub path: PathBuf,
-    pub chunk_size: u64,
     pub flush_interval: Option<Duration>,
     pub compression: Compression,
     pub chunk_crcs: bool,
@@ -162,23 +225,14 @@ pub(crate) struct Settings {
     pub throttle: Option<Duration>,
 }
 
-/// One message on its way into a chunk.
-struct Queued {
-    channel: u16,
-    sequence: u32,
-    log_time: u64,
-    frame: Frame,
-    size: u64,
-}
-
 /// The messages of one chunk, and the schema and channel records of the channels it is the
 /// first to use.
-struct Job {
+pub(crate) struct Job {
     index: u64,
     prefix: Vec<u8>,
     messages: Vec<Queued>,
     /// Encoded bytes of the messages with their record heads: the chunk's uncompressed size,
-    /// less the prefix, and what the gate gets back once it is written.
+    /// less the prefix, and what the budget gets back once it is written.
     bytes: u64,
 }
 
@@ -199,15 +253,19 @@ struct Built {
 
 enum ToWriter {
     Chunk(Built),
-    /// Building chunk `index` failed.
+    /// Building a chunk failed.
     Failed(RecordError),
-    /// The dispatcher is done: `chunks` chunks in all, and what the summary lists.
-    End {
-        chunks: u64,
-        schemas: Vec<(u16, String, String)>,
-        channels: Vec<records::Channel>,
-        topics: Vec<(String, TopicStats)>,
-    },
+    /// No more chunks after `chunks` in all; and what the summary lists.
+    End(End),
+}
+
+/// What the summary lists besides the chunks.
+pub(crate) struct End {
+    pub chunks: u64,
+    /// (id, name, encoding) of every schema.
+    pub schemas: Vec<(u16, String, String)>,
+    pub channels: Vec<records::Channel>,
+    pub topics: Vec<(String, TopicStats)>,
 }
 
 /// What the writer thread reports.
@@ -232,85 +290,26 @@ pub(crate) struct FileStart {
 /// The writer thread, whose result is the recording's.
 pub(crate) type WriterThread = JoinHandle<Result<Written, RecordError>>;
 
-/// Starts the dispatcher, the pool of `workers` threads and the writer.
-pub(crate) fn start(
-    settings: Settings,
-    workers: usize,
-    start: FileStart,
-    gate: Arc<Gate>,
-    commands: Receiver<Command>,
-) -> std::io::Result<(JoinHandle<()>, WriterThread)> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(workers.max(1))
-        .thread_name(|k| format!("polypack-recorder-chunk-{k}"))
-        .build()
-        .map_err(std::io::Error::other)?;
-    let (to_writer, from_pool) = std::sync::mpsc::channel();
-    let writer = {
-        let settings = settings.clone();
-        let gate = Arc::clone(&gate);
-        std::thread::Builder::new()
-            .name("polypack-recorder-writer".to_owned())
-            .spawn(move || {
-                let result = write_loop(&settings, start, &from_pool, &gate);
-                if result.is_err() {
-                    gate.close();
-                }
-                result
-            })?
-    };
-    let dispatcher = std::thread::Builder::new()
-        .name("polypack-recorder".to_owned())
-        .spawn(move || dispatch_loop(&settings, &commands, &to_writer, &pool, &gate))?;
-    Ok((dispatcher, writer))
+/// Hands chunks to the pool; the pool hands them to the writer.
+#[derive(Clone)]
+pub(crate) struct Spawner {
+    pool: Arc<rayon::ThreadPool>,
+    to_writer: Sender<ToWriter>,
+    shared: Arc<Shared>,
+    compression: Compression,
+    crcs: bool,
+    path: PathBuf,
 }
 
-struct DispatchChannel {
-    id: u16,
-    schema_id: u16,
-    topic: String,
-    sequence: u32,
-    stats: TopicStats,
-}
-
-/// The dispatcher: channels, sequence numbers, chunk boundaries.
-fn dispatch_loop(
-    settings: &Settings,
-    commands: &Receiver<Command>,
-    to_writer: &Sender<ToWriter>,
-    pool: &rayon::ThreadPool,
-    gate: &Gate,
-) {
-    let mut channels: Vec<DispatchChannel> = Vec::new();
-    let mut schemas: Vec<(FrameKind, u16)> = Vec::new();
-    let mut prefix = Vec::new();
-    let mut messages: Vec<Queued> = Vec::new();
-    let mut bytes = 0u64;
-    let mut next_index = 0u64;
-    // When the first message of the chunk in progress came.
-    let mut chunk_started: Option<Instant> = None;
-    let mut send = |prefix: &mut Vec<u8>, messages: &mut Vec<Queued>, bytes: &mut u64| {
-        if messages.is_empty() {
-            return;
-        }
-        let job = Job {
-            index: next_index,
-            prefix: std::mem::take(prefix),
-            messages: std::mem::take(messages),
-            bytes: std::mem::take(bytes),
-        };
-        next_index += 1;
-        if gate.is_closed() {
+impl Spawner {
+    pub fn spawn(&self, job: Job) {
+        if self.shared.is_closed() {
             // The writer has stopped: building the chunk would be wasted.
             return;
         }
-        let to_writer = to_writer.clone();
-        let (compression, crcs, path) = (
-            settings.compression,
-            settings.chunk_crcs,
-            settings.path.clone(),
-        );
-        pool.spawn_fifo(move || {
+        let to_writer = self.to_writer.clone();
+        let (compression, crcs, path) = (self.compression, self.crcs, self.path.clone());
+        self.pool.spawn_fifo(move || {
             let built = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 build(job, compression, crcs)
             }));
@@ -322,106 +321,98 @@ fn dispatch_loop(
             // A closed channel means the writer has already stopped on an error.
             let _ = to_writer.send(message);
         });
-    };
-    loop {
-        let command = match (chunk_started, settings.flush_interval) {
-            (Some(started), Some(interval)) => {
-                let wait = (started + interval).saturating_duration_since(Instant::now());
-                match commands.recv_timeout(wait) {
-                    Ok(command) => Some(command),
-                    Err(RecvTimeoutError::Timeout) => Some(Command::EndChunk),
-                    Err(RecvTimeoutError::Disconnected) => None,
-                }
-            }
-            _ => commands.recv().ok(),
-        };
-        let Some(command) = command else { break };
-        match command {
-            Command::Channel { topic, kind } => {
-                let schema_id = match schemas.iter().find(|(k, _)| *k == kind) {
-                    Some(&(_, id)) => id,
-                    None => {
-                        let id = schemas.len() as u16 + 1;
-                        schemas.push((kind, id));
-                        mcap_out::schema(
-                            &mut prefix,
-                            id,
-                            kind.schema_name(),
-                            ENCODING,
-                            file_descriptor_set(),
-                        );
-                        id
-                    }
-                };
-                let id = channels.len() as u16 + 1;
-                mcap_out::record(
-                    &mut prefix,
-                    op::CHANNEL,
-                    &channel_record(id, schema_id, &topic),
-                );
-                channels.push(DispatchChannel {
-                    id,
-                    schema_id,
-                    topic,
-                    sequence: 0,
-                    stats: TopicStats::default(),
-                });
-            }
-            Command::Message {
-                slot,
-                log_time,
-                frame,
-                size,
-            } => {
-                let channel = &mut channels[usize::from(slot)];
-                messages.push(Queued {
-                    channel: channel.id,
-                    sequence: channel.sequence,
-                    log_time,
-                    frame,
-                    size,
-                });
-                channel.sequence = channel.sequence.wrapping_add(1);
-                channel.stats.messages += 1;
-                channel.stats.message_bytes += size;
-                bytes += size + MESSAGE_OVERHEAD;
-                let started = *chunk_started.get_or_insert_with(Instant::now);
-                let late = settings
-                    .flush_interval
-                    .is_some_and(|interval| started.elapsed() >= interval);
-                if bytes >= settings.chunk_size || late {
-                    send(&mut prefix, &mut messages, &mut bytes);
-                    chunk_started = None;
-                }
-            }
-            Command::EndChunk => {
-                send(&mut prefix, &mut messages, &mut bytes);
-                chunk_started = None;
-            }
-        }
     }
-    send(&mut prefix, &mut messages, &mut bytes);
-    let _ = to_writer.send(ToWriter::End {
-        chunks: next_index,
-        schemas: schemas
-            .iter()
-            .map(|&(kind, id)| (id, kind.schema_name().to_owned(), ENCODING.to_owned()))
-            .collect(),
-        channels: channels
-            .iter()
-            .map(|c| channel_record(c.id, c.schema_id, &c.topic))
-            .collect(),
-        topics: channels.into_iter().map(|c| (c.topic, c.stats)).collect(),
-    });
+
+    /// Tells the writer that no chunk comes after the `end.chunks` it was given.
+    pub fn end(self, end: End) {
+        let _ = self.to_writer.send(ToWriter::End(end));
+    }
 }
 
-fn channel_record(id: u16, schema_id: u16, topic: &str) -> records::Channel {
-    records::Channel {
-        id,
-        schema_id,
-        topic: topic.to_owned(),
-        message_encoding: ENCODING.to_owned(),
-        metadata: BTreeMap::new(),
+/// The threads of one recording.
+pub(crate) struct Threads {
+    pub spawner: Spawner,
+    pub flusher: Option<JoinHandle<()>>,
+    pub writer: WriterThread,
+}
+
+/// Starts the pool of `workers` threads, the writer and (with a flush interval) the flusher.
+pub(crate) fn start(
+    settings: Settings,
+    workers: usize,
+    start: FileStart,
+    shared: Arc<Shared>,
+) -> std::io::Result<Threads> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(workers.max(1))
+        .thread_name(|k| format!("polypack-recorder-chunk-{k}"))
+        .build()
+        .map_err(std::io::Error::other)?;
+    let (to_writer, from_pool) = std::sync::mpsc::channel();
+    let writer = {
+        let settings = settings.clone();
+        let shared = Arc::clone(&shared);
+        std::thread::Builder::new()
+            .name("polypack-recorder-writer".to_owned())
+            .spawn(move || {
+                let result = write_loop(&settings, start, &from_pool, &shared);
+                if result.is_err() {
+                    shared.close();
+                }
+                result
+            })?
+    };
+    let spawner = Spawner {
+        pool: Arc::new(pool),
+        to_writer,
+        shared,
+        compression: settings.compression,
+        crcs: settings.chunk_crcs,
+        path: settings.path.clone(),
+    };
+    let flusher = match settings.flush_interval {
+        None => None,
+        Some(interval) => {
+            let spawner = spawner.clone();
+            Some(
+                std::thread::Builder::new()
+                    .name("polypack-recorder-flush".to_owned())
+                    .spawn(move || flush_loop(&spawner, interval))?,
+            )
+        }
+    };
+    Ok(Threads {
+        spawner,
+        flusher,
+        writer,
+    })
+}
+
+/// Ends every chunk that has been open for `interval` of wall time, so that a crash loses at
+/// most that much of a run that logs slowly.
+fn flush_loop(spawner: &Spawner, interval: Duration) {
+    let shared = &spawner.shared;
+    let mut s = shared.lock();
+    while !s.finished {
+        match s.chunk.started {
+            Some(started) if started.elapsed() >= interval => {
+                let job = s.chunk.take();
+                drop(s);
+                if let Some(job) = job {
+                    spawner.spawn(job);
+                }
+                s = shared.lock();
+            }
+            Some(started) => {
+                let wait = (started + interval).saturating_duration_since(Instant::now());
+                s = shared
+                    .started
+                    .wait_timeout(s, wait)
+                    .unwrap_or_else(|e| e.into_inner())
+                    .0;
+            }
+            None => s = shared.started.wait(s).unwrap_or_else(|e| e.into_inner()),
+        }
     }
 }
 
@@ -541,7 +532,7 @@ fn write_loop(
     settings: &Settings,
     start: FileStart,
     from_pool: &Receiver<ToWriter>,
-    gate: &Gate,
+    shared: &Shared,
 ) -> Result<Written, RecordError> {
     let io_err = |error| RecordError::Write {
         path: settings.path.clone(),
@@ -566,12 +557,7 @@ fn write_loop(
                 waiting.insert(built.index, built);
             }
             Ok(ToWriter::Failed(err)) => return Err(err),
-            Ok(ToWriter::End {
-                chunks,
-                schemas,
-                channels,
-                topics,
-            }) => end = Some((chunks, schemas, channels, topics)),
+            Ok(ToWriter::End(e)) => end = Some(e),
             Err(_) => {
                 return Err(RecordError::WriterPanicked {
                     path: settings.path.clone(),
@@ -616,16 +602,19 @@ fn write_loop(
             if settings.sync_interval.is_some_and(|n| data.unsynced >= n) {
                 data.sync().map_err(io_err)?;
             }
-            gate.release(built.released);
+            shared.release(built.released);
             next += 1;
         }
-        if let Some((chunks, _, _, _)) = &end
-            && next == *chunks
-        {
+        if end.as_ref().is_some_and(|e| next == e.chunks) {
             break;
         }
     }
-    let (_, schemas, channels, topics) = end.expect("the loop ends on End");
+    let End {
+        schemas,
+        channels,
+        topics,
+        ..
+    } = end.expect("the loop ends on End");
     let parts = SummaryParts {
         statistics: records::Statistics {
             message_count: counts.values().sum(),

@@ -7,17 +7,19 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::Sender;
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use mcap::records::{self, Metadata, op};
 
 use super::frame::{Frame, FrameKind, topic};
-use super::mcap_out::{self, MESSAGE_OVERHEAD};
-use super::pipeline::{self, Admit, Command, FileStart, Gate, Settings, WriterThread, Written};
+use super::mcap_out;
+use super::pipeline::{
+    self, End, FileStart, Job, Offer, Queued, Settings, Shared, Threads, Written,
+};
 use super::proto;
-use super::{METADATA_NAME, RecordError, SCHEMA_VERSION, TIME_SCALE, log_time};
+use super::{
+    ENCODING, METADATA_NAME, RecordError, SCHEMA_VERSION, TIME_SCALE, file_descriptor_set, log_time,
+};
 
 /// What a recording says about its run: the metadata record [`METADATA_NAME`] and the scene
 /// attachment.
@@ -248,8 +250,14 @@ static WARNED_DROP: AtomicBool = AtomicBool::new(false);
 struct Slot {
     topic: String,
     kind: FrameKind,
+    /// MCAP channel and schema ids.
+    channel: u16,
+    schema: u16,
+    /// Every frame offered gets the next number, dropped ones too: a reader sees a dropped run
+    /// as a jump in the MCAP sequence numbers as well as on /gaps.
+    sequence: u32,
     droppable: bool,
-    dropped: u64,
+    stats: TopicStats,
     /// The frames dropped since the last one kept.
     gap: Option<proto::Gap>,
 }
@@ -260,12 +268,14 @@ struct Slot {
 /// too, but can only print a late write error instead of returning it.
 pub struct Recorder {
     path: PathBuf,
-    tx: Option<Sender<Command>>,
-    gate: Arc<Gate>,
-    dispatcher: Option<JoinHandle<()>>,
-    writer: Option<WriterThread>,
+    shared: Arc<Shared>,
+    /// `None` once the threads have been joined.
+    threads: Option<Threads>,
+    chunk_size: u64,
     /// Topics in the order of their first message: the slot is the index.
     slots: Vec<Slot>,
+    /// Schema ids by message type, in the order of first use.
+    schemas: Vec<(FrameKind, u16)>,
     drop_when_behind: Vec<String>,
     last_time: Option<(u64, f64)>,
     queue_full: u64,
@@ -355,34 +365,31 @@ impl Recorder {
             metadata_indexes: vec![metadata_index],
         };
 
-        let gate = Arc::new(Gate::new(options.buffer_bytes));
-        let (tx, rx) = std::sync::mpsc::channel();
+        let shared = Arc::new(Shared::new(options.buffer_bytes));
         let workers = match options.workers {
             0 => rayon::current_num_threads(),
             n => n,
         };
+        // A chunk must fill before the buffer does, or the engine would wait for a chunk that
+        // only its own next message could finish.
+        let chunk_size = options.chunk_size.clamp(1, (shared.capacity() / 4).max(1));
         let settings = Settings {
             path: path.clone(),
-            // A chunk must fill before the buffer does, or the engine would wait for a chunk
-            // that only its own next message could finish.
-            chunk_size: options
-                .chunk_size
-                .clamp(1, (options.buffer_bytes / 4).max(1)),
             flush_interval: options.flush_interval,
             compression: options.compression,
             chunk_crcs: options.chunk_crcs,
             sync_interval: options.sync_interval,
             throttle: options.throttle,
         };
-        let (dispatcher, writer) =
-            pipeline::start(settings, workers, start, Arc::clone(&gate), rx).map_err(create_err)?;
+        let threads =
+            pipeline::start(settings, workers, start, Arc::clone(&shared)).map_err(create_err)?;
         Ok(Recorder {
             path,
-            tx: Some(tx),
-            gate,
-            dispatcher: Some(dispatcher),
-            writer: Some(writer),
+            shared,
+            threads: Some(threads),
+            chunk_size,
             slots: Vec::new(),
+            schemas: Vec::new(),
             drop_when_behind: options.drop_when_behind,
             last_time: None,
             queue_full: 0,
@@ -429,44 +436,56 @@ impl Recorder {
         }
         let slot = self.slot(topic, kind)?;
         let size = frame.encoded_len() as u64;
-        let cost = size + MESSAGE_OVERHEAD;
-        if self.slots[slot].droppable {
+        let capacity = self.shared.capacity();
+        let s = &mut self.slots[slot];
+        let sequence = s.sequence;
+        s.sequence = s.sequence.wrapping_add(1);
+        let (droppable, limit) = match (s.droppable, &s.gap) {
             // Once a gap is open, frames are kept again only when half the buffer is free, so
             // that a recording just behind the engine drops runs of frames, not every other one.
-            let capacity = self.gate.capacity();
-            let limit = match self.slots[slot].gap {
-                Some(_) => capacity / 2,
-                None => capacity,
-            };
-            match self.gate.admit(cost, limit, false) {
-                Admit::Full => {
-                    self.drop_frame(slot, &frame, log_time, time, size);
-                    return Ok(());
-                }
-                Admit::Closed => return Err(self.stop()),
-                Admit::Now | Admit::Waited(_) => {}
-            }
-            if let Some(gap) = self.slots[slot].gap.take() {
-                self.log_gap(gap, log_time)?;
-            }
-        } else {
-            match self.gate.admit(cost, self.gate.capacity(), true) {
-                Admit::Closed => return Err(self.stop()),
-                Admit::Waited(waited) => self.waited(waited),
-                Admit::Now | Admit::Full => {}
-            }
-        }
-        self.send(Command::Message {
-            slot: u16::try_from(slot).expect("fewer than 65536 topics"),
+            (true, Some(_)) => (true, capacity / 2),
+            (droppable, _) => (droppable, capacity),
+        };
+        let (step, channel) = (frame.step(), s.channel);
+        let queued = Queued {
+            channel,
+            sequence,
             log_time,
             frame,
             size,
-        })?;
+        };
         self.last_time = Some((log_time, time));
+        let job = match self
+            .shared
+            .offer(queued, limit, !droppable, self.chunk_size)
+        {
+            Offer::Closed => return Err(self.stop()),
+            Offer::Full => {
+                self.drop_frame(slot, step, time, size);
+                return Ok(());
+            }
+            Offer::Taken(waited, job) => {
+                if !waited.is_zero() {
+                    self.waited(waited);
+                }
+                job
+            }
+        };
+        let s = &mut self.slots[slot];
+        s.stats.messages += 1;
+        s.stats.message_bytes += size;
+        if let Some(job) = job {
+            self.spawn(job);
+        }
+        if let Some(gap) = self.slots[slot].gap.take() {
+            // Logged right after the frame that closes it, at the same time.
+            self.log_gap(gap, log_time)?;
+        }
         Ok(())
     }
 
-    /// The slot of `topic`, made (and its channel announced) on its first message.
+    /// The slot of `topic`, made (and its schema and channel records queued) on its first
+    /// message.
     fn slot(&mut self, topic: &str, kind: FrameKind) -> Result<usize, RecordError> {
         if let Some(slot) = self.slots.iter().position(|s| s.topic == topic) {
             let expected = self.slots[slot].kind;
@@ -480,18 +499,49 @@ impl Recorder {
         {
             return Err(self.topic_type(topic, expected, kind));
         }
-        self.send(Command::Channel {
-            topic: topic.to_owned(),
-            kind,
-        })?;
+        if self.slots.len() >= usize::from(u16::MAX) {
+            return Err(RecordError::WriterStopped {
+                path: self.path.clone(),
+            });
+        }
+        let (schema, new_schema) = match self.schemas.iter().find(|(k, _)| *k == kind) {
+            Some(&(_, id)) => (id, false),
+            None => {
+                let id = self.schemas.len() as u16 + 1;
+                self.schemas.push((kind, id));
+                (id, true)
+            }
+        };
+        let channel = self.slots.len() as u16 + 1;
+        self.shared.prefix(|out| {
+            if new_schema {
+                mcap_out::schema(
+                    out,
+                    schema,
+                    kind.schema_name(),
+                    ENCODING,
+                    file_descriptor_set(),
+                );
+            }
+            mcap_out::record(out, op::CHANNEL, &channel_record(channel, schema, topic));
+        });
         self.slots.push(Slot {
             topic: topic.to_owned(),
             kind,
+            channel,
+            schema,
+            sequence: 0,
             droppable: topic != topic::GAPS && self.drop_when_behind.iter().any(|t| t == topic),
-            dropped: 0,
+            stats: TopicStats::default(),
             gap: None,
         });
         Ok(self.slots.len() - 1)
+    }
+
+    fn spawn(&self, job: Job) {
+        if let Some(t) = &self.threads {
+            t.spawner.spawn(job);
+        }
     }
 
     fn waited(&mut self, waited: Duration) {
@@ -505,7 +555,7 @@ impl Recorder {
         self.blocked += waited;
     }
 
-    fn drop_frame(&mut self, slot: usize, frame: &Frame, log_time: u64, time: f64, size: u64) {
+    fn drop_frame(&mut self, slot: usize, step: Option<u64>, time: f64, size: u64) {
         let s = &mut self.slots[slot];
         if !WARNED_DROP.swap(true, Ordering::Relaxed) {
             eprintln!(
@@ -515,8 +565,8 @@ impl Recorder {
                 topic::GAPS
             );
         }
-        s.dropped += 1;
-        let step = frame.step().unwrap_or(0);
+        s.stats.dropped += 1;
+        let step = step.unwrap_or(0);
         let gap = s.gap.get_or_insert_with(|| proto::Gap {
             topic: s.topic.clone(),
             first_step: step,
@@ -527,25 +577,36 @@ impl Recorder {
         gap.bytes += size;
         gap.last_step = step;
         gap.last_time = time;
-        self.last_time = Some((log_time, time));
     }
 
-    /// Logs a closed gap at `log_time` (never dropped, never waited for: it is tiny, and the
-    /// buffer has just had room for the frame that closes it).
+    /// Logs a closed gap at `log_time` (never dropped, never waited for: it is tiny).
     fn log_gap(&mut self, gap: proto::Gap, log_time: u64) -> Result<(), RecordError> {
         let slot = self.slot(topic::GAPS, FrameKind::Gap)?;
         let frame = Frame::Gap(gap);
         let size = frame.encoded_len() as u64;
-        if let Admit::Closed = self.gate.admit(size + MESSAGE_OVERHEAD, u64::MAX, false) {
-            return Err(self.stop());
-        }
-        self.gaps += 1;
-        self.send(Command::Message {
-            slot: u16::try_from(slot).expect("fewer than 65536 topics"),
+        let s = &mut self.slots[slot];
+        let queued = Queued {
+            channel: s.channel,
+            sequence: s.sequence,
             log_time,
             frame,
             size,
-        })
+        };
+        s.sequence = s.sequence.wrapping_add(1);
+        match self.shared.offer(queued, u64::MAX, false, self.chunk_size) {
+            Offer::Closed => return Err(self.stop()),
+            Offer::Full => unreachable!("nothing is over an unlimited budget"),
+            Offer::Taken(_, job) => {
+                if let Some(job) = job {
+                    self.spawn(job);
+                }
+            }
+        }
+        let s = &mut self.slots[slot];
+        s.stats.messages += 1;
+        s.stats.message_bytes += size;
+        self.gaps += 1;
+        Ok(())
     }
 
     /// Logs every open gap, at the last time logged.
@@ -566,7 +627,13 @@ impl Recorder {
     /// stage end.
     pub fn end_chunk(&mut self) -> Result<(), RecordError> {
         self.close_gaps()?;
-        self.send(Command::EndChunk)
+        if self.shared.is_closed() {
+            return Err(self.stop());
+        }
+        if let Some(job) = self.shared.end_chunk() {
+            self.spawn(job);
+        }
+        Ok(())
     }
 
     /// Writes the last chunk, the summary and the index, syncs the file to disk and reports.
@@ -574,10 +641,18 @@ impl Recorder {
         self.close_gaps()?;
         let written = self.join()?;
         let file_bytes = std::fs::metadata(&self.path).map(|m| m.len()).unwrap_or(0);
-        let mut topics = written.topics;
-        for s in &self.slots {
-            topics.entry(s.topic.clone()).or_default().dropped = s.dropped;
-        }
+        let topics: BTreeMap<String, TopicStats> = self
+            .slots
+            .iter()
+            .map(|s| (s.topic.clone(), s.stats))
+            .collect();
+        debug_assert!(
+            topics.iter().all(|(t, s)| written
+                .topics
+                .get(t)
+                .is_some_and(|w| w.messages == s.messages)),
+            "the writer wrote what was queued"
+        );
         Ok(RecordingStats {
             path: self.path.clone(),
             messages: topics.values().map(|t| t.messages).sum(),
@@ -589,8 +664,8 @@ impl Recorder {
             queue_full: self.queue_full,
             blocked: self.blocked,
             gaps: self.gaps,
-            buffer_bytes: self.gate.capacity(),
-            peak_buffered: self.gate.peak(),
+            buffer_bytes: self.shared.capacity(),
+            peak_buffered: self.shared.peak(),
             sync: written.sync,
             elapsed: self.started.elapsed(),
         })
@@ -605,36 +680,43 @@ impl Recorder {
         }
     }
 
-    fn send(&mut self, command: Command) -> Result<(), RecordError> {
-        if self.gate.is_closed() {
-            return Err(self.stop());
-        }
-        let Some(tx) = &self.tx else {
+    /// Hands over the last chunk, stops the flusher, tells the writer what the summary lists
+    /// and waits for it: its report or its error.
+    fn join(&mut self) -> Result<Written, RecordError> {
+        let Some(threads) = self.threads.take() else {
             return Err(RecordError::WriterStopped {
                 path: self.path.clone(),
             });
         };
-        match tx.send(command) {
-            Ok(()) => Ok(()),
-            Err(_) => Err(self.stop()),
+        let (job, chunks) = self.shared.finish();
+        if let Some(job) = job {
+            threads.spawner.spawn(job);
         }
-    }
-
-    /// Closes the queue and waits for the threads: the writer's report or its error.
-    fn join(&mut self) -> Result<Written, RecordError> {
-        self.tx = None;
-        let dispatcher = self.dispatcher.take().map(|h| h.join());
-        let written = match self.writer.take() {
-            None => Err(RecordError::WriterStopped {
+        let flusher = threads.flusher.map(|h| h.join());
+        threads.spawner.end(End {
+            chunks,
+            schemas: self
+                .schemas
+                .iter()
+                .map(|&(kind, id)| (id, kind.schema_name().to_owned(), ENCODING.to_owned()))
+                .collect(),
+            channels: self
+                .slots
+                .iter()
+                .map(|s| channel_record(s.channel, s.schema, &s.topic))
+                .collect(),
+            topics: self
+                .slots
+                .iter()
+                .map(|s| (s.topic.clone(), s.stats))
+                .collect(),
+        });
+        let written = threads.writer.join().unwrap_or_else(|_| {
+            Err(RecordError::WriterPanicked {
                 path: self.path.clone(),
-            }),
-            Some(handle) => handle.join().unwrap_or_else(|_| {
-                Err(RecordError::WriterPanicked {
-                    path: self.path.clone(),
-                })
-            }),
-        };
-        match dispatcher {
+            })
+        });
+        match flusher {
             Some(Err(_)) if written.is_ok() => Err(RecordError::WriterPanicked {
                 path: self.path.clone(),
             }),
@@ -653,9 +735,19 @@ impl Recorder {
     }
 }
 
+fn channel_record(id: u16, schema_id: u16, topic: &str) -> records::Channel {
+    records::Channel {
+        id,
+        schema_id,
+        topic: topic.to_owned(),
+        message_encoding: ENCODING.to_owned(),
+        metadata: BTreeMap::new(),
+    }
+}
+
 impl Drop for Recorder {
     fn drop(&mut self) {
-        if self.writer.is_none() {
+        if self.threads.is_none() {
             return;
         }
         if let Err(err) = self.close_gaps().and_then(|()| self.join().map(|_| ())) {
