@@ -2,8 +2,8 @@
 //! the default policy, and with every topic every step, on the bundled scene (10 × 10, 51 401
 //! steps) and on a 32 × 32 sample (two 0.1 t0 ramps, 5001 steps), with 1 and 2 threads
 //! (`RAYON_NUM_THREADS`); then every step with each chunk compression on the bundled scene.
-//! Each line: wall time (median of the repeats), CPU time (user + system, of that run), file
-//! size and MB per t0 of simulated time. The numbers in docs/recording.md come from here.
+//! Each line: wall time (least and median of the repeats), CPU time (user + system, median),
+//! file size and MB per t0 of simulated time. The numbers in docs/recording.md come from here.
 //!
 //! `cargo bench --bench recording` (about 10 minutes on 2 idle cores). Environment:
 //! `POLYPACK_BENCH_REPEAT` (runs per line, default 1), `POLYPACK_BENCH_DIR` (where the
@@ -162,7 +162,20 @@ fn main() {
         }
     }
     for compression in [
-        "none", "lz4", "zstd -5", "zstd -1", "zstd 1", "zstd 3", "zstd 6",
+        "none", "lz4", "zstd -5", "zstd -1", "zstd 1", "zstd 3", "zstd 9", "zstd 19",
+    ] {
+        lines.push(Line {
+            label: format!("bundled 10×10, 2 thread(s), default policy, {compression}"),
+            scene: format!(
+                "{}\n[recording]\ncompression = \"{compression}\"\n",
+                bundled()
+            ),
+            threads: "2",
+            record: true,
+        });
+    }
+    for compression in [
+        "none", "lz4", "zstd -5", "zstd -3", "zstd -1", "zstd 1", "zstd 3", "zstd 6",
     ] {
         lines.push(Line {
             label: format!("bundled 10×10, 2 thread(s), every step, {compression}"),
@@ -177,11 +190,21 @@ fn main() {
 
     let load = || std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!("load average before: {}", load().trim());
-    println!("| run | wall s (median of {repeat}) | CPU s | file MB | MB per t0 |");
-    println!("|---|---:|---:|---:|---:|");
-    for line in lines.iter().filter(|l| l.label.contains(&only)) {
-        let runs: Vec<Measured> = (0..repeat).map(|_| run(line, dir.path())).collect();
-        let wall = median(runs.iter().map(|m| m.wall).collect());
+    let lines: Vec<&Line> = lines.iter().filter(|l| l.label.contains(&only)).collect();
+    // The repeats go round all lines in turn, so that a machine busy for a while slows every
+    // line a little rather than one line a lot.
+    let mut runs: Vec<Vec<Measured>> = lines.iter().map(|_| Vec::new()).collect();
+    for _ in 0..repeat {
+        for (line, runs) in lines.iter().zip(&mut runs) {
+            runs.push(run(line, dir.path()));
+        }
+    }
+    println!("| run | wall s, min | wall s, median | CPU s, median | file MB | MB per t0 |");
+    println!("|---|---:|---:|---:|---:|---:|");
+    for (line, runs) in lines.iter().zip(&runs) {
+        let walls: Vec<f64> = runs.iter().map(|m| m.wall).collect();
+        let min = walls.iter().copied().fold(f64::INFINITY, f64::min);
+        let wall = median(walls);
         let cpu = runs
             .iter()
             .map(|m| m.cpu)
@@ -190,7 +213,7 @@ fn main() {
         let last = runs.last().expect("one run at least");
         let mb = last.file_bytes as f64 / 1e6;
         println!(
-            "| {} | {wall:.2} | {} | {} | {} |",
+            "| {} | {min:.2} | {wall:.2} | {} | {} | {} |",
             line.label,
             cpu.map_or("?".to_owned(), |c| format!("{c:.2}")),
             if line.record {
