@@ -125,8 +125,8 @@ fn main() {
     println!("|---|---:|---:|---:|");
     let path = dir.path().join("bench.mcap");
     for text in [
-        "none", "lz4", "zstd -7", "zstd -5", "zstd -3", "zstd -1", "zstd 1", "zstd 2", "zstd 3",
-        "zstd 6", "zstd 9",
+        "none", "lz4", "zstd -7", "zstd -5", "zstd -4", "zstd -3", "zstd -2", "zstd -1", "zstd 1",
+        "zstd 2", "zstd 3", "zstd 6", "zstd 9",
     ] {
         let compression = Compression::parse(text).expect("a setting");
         let mut file = 0;
