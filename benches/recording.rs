@@ -3,12 +3,17 @@
 //! steps) and on a 32 × 32 sample (two 0.1 t0 ramps, 5001 steps), with 1 and 2 threads
 //! (`RAYON_NUM_THREADS`); then every step with each chunk compression on the bundled scene.
 //! Each line: wall time (least and median of the repeats), CPU time (user + system, median),
-//! file size and MB per t0 of simulated time. The numbers in docs/recording.md come from here.
+//! peak resident memory (largest), file size and MB per t0 of simulated time. The numbers in
+//! docs/recording.md come from here.
 //!
 //! `cargo bench --bench recording` (about 10 minutes on 2 idle cores). Environment:
 //! `POLYPACK_BENCH_REPEAT` (runs per line, default 1), `POLYPACK_BENCH_DIR` (where the
 //! recordings go, default the temp directory; they are deleted after each line),
-//! `POLYPACK_BENCH_ONLY` (a substring: only the lines whose label contains it).
+//! `POLYPACK_BENCH_ONLY` (a substring: only the lines whose label contains it),
+//! `POLYPACK_BENCH_NO_COMPRESSION` (set: leave out the lines per compression, keeping the 12
+//! of off, default and every step), `POLYPACK_BENCH_BASELINE` (the path of another build's
+//! `polypack`, such as main's: it runs the bundled scene with 2 threads off and every step too,
+//! in the same rounds, so that a loaded machine slows both alike).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -50,6 +55,8 @@ fn bundled() -> String {
 
 struct Line {
     label: String,
+    /// The `polypack` that runs.
+    binary: PathBuf,
     scene: String,
     threads: &'static str,
     /// Write a recording (`--out`); without it nothing is recorded.
@@ -59,6 +66,8 @@ struct Line {
 struct Measured {
     wall: f64,
     cpu: Option<f64>,
+    /// Peak resident memory, MiB.
+    rss: Option<f64>,
     file_bytes: u64,
     sim_time: f64,
 }
@@ -68,15 +77,15 @@ fn run(line: &Line, dir: &Path) -> Measured {
     std::fs::write(&scene, &line.scene).expect("write the scene");
     let out = dir.join("out");
     let _ = std::fs::remove_dir_all(&out);
-    // /usr/bin/time reports the CPU time of the run; without it only the wall time is known.
+    // /usr/bin/time reports the CPU time and the peak resident set of the run; without it only
+    // the wall time is known.
     let timed = Path::new("/usr/bin/time").exists();
     let mut command = if timed {
         let mut c = Command::new("/usr/bin/time");
-        c.args(["-f", "CPU %U %S"])
-            .arg(env!("CARGO_BIN_EXE_polypack"));
+        c.args(["-f", "CPU %U %S %M"]).arg(&line.binary);
         c
     } else {
-        Command::new(env!("CARGO_BIN_EXE_polypack"))
+        Command::new(&line.binary)
     };
     command
         .args(["--quiet", "run"])
@@ -90,10 +99,18 @@ fn run(line: &Line, dir: &Path) -> Measured {
     let wall = started.elapsed().as_secs_f64();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{}: {stderr}", line.label);
-    let cpu = stderr.lines().find_map(|l| {
-        let mut f = l.strip_prefix("CPU ")?.split_whitespace();
-        Some(f.next()?.parse::<f64>().ok()? + f.next()?.parse::<f64>().ok()?)
-    });
+    let (cpu, rss) = stderr
+        .lines()
+        .find_map(|l| {
+            let f: Vec<f64> = l
+                .strip_prefix("CPU ")?
+                .split_whitespace()
+                .map(|x| x.parse().ok())
+                .collect::<Option<_>>()?;
+            // User and system seconds, and the peak resident set in KiB.
+            Some((Some(f[0] + f[1]), f.get(2).map(|k| k / 1024.0)))
+        })
+        .unwrap_or((None, None));
     let stdout = String::from_utf8_lossy(&output.stdout);
     let steps_line = stdout
         .lines()
@@ -102,6 +119,7 @@ fn run(line: &Line, dir: &Path) -> Measured {
     let mut measured = Measured {
         wall,
         cpu,
+        rss,
         file_bytes: 0,
         sim_time: 0.0,
     };
@@ -138,22 +156,45 @@ fn main() {
         .unwrap_or_else(std::env::temp_dir);
     let dir = tempfile::tempdir_in(base_dir).expect("a bench directory");
 
+    let polypack = PathBuf::from(env!("CARGO_BIN_EXE_polypack"));
+    let compressions = std::env::var_os("POLYPACK_BENCH_NO_COMPRESSION").is_none();
     let mut lines = Vec::new();
+    if let Some(baseline) = std::env::var_os("POLYPACK_BENCH_BASELINE") {
+        for (what, scene, record) in [
+            ("recording off", bundled(), false),
+            (
+                "every step",
+                format!("{}\n[recording]\n{EVERY_STEP}", bundled()),
+                true,
+            ),
+        ] {
+            lines.push(Line {
+                binary: PathBuf::from(&baseline),
+                label: format!("baseline: bundled 10×10, 2 thread(s), {what}"),
+                scene,
+                threads: "2",
+                record,
+            });
+        }
+    }
     for (name, scene) in [("bundled 10×10", bundled()), ("32×32", BIG.to_owned())] {
         for threads in ["1", "2"] {
             lines.push(Line {
+                binary: polypack.clone(),
                 label: format!("{name}, {threads} thread(s), recording off"),
                 scene: scene.clone(),
                 threads,
                 record: false,
             });
             lines.push(Line {
+                binary: polypack.clone(),
                 label: format!("{name}, {threads} thread(s), default policy"),
                 scene: scene.clone(),
                 threads,
                 record: true,
             });
             lines.push(Line {
+                binary: polypack.clone(),
                 label: format!("{name}, {threads} thread(s), every step"),
                 scene: format!("{scene}\n[recording]\n{EVERY_STEP}"),
                 threads,
@@ -163,8 +204,12 @@ fn main() {
     }
     for compression in [
         "none", "lz4", "zstd -5", "zstd -1", "zstd 1", "zstd 3", "zstd 9", "zstd 19",
-    ] {
+    ]
+    .into_iter()
+    .filter(|_| compressions)
+    {
         lines.push(Line {
+            binary: polypack.clone(),
             label: format!("bundled 10×10, 2 thread(s), default policy, {compression}"),
             scene: format!(
                 "{}\n[recording]\ncompression = \"{compression}\"\n",
@@ -176,8 +221,12 @@ fn main() {
     }
     for compression in [
         "none", "lz4", "zstd -5", "zstd -3", "zstd -1", "zstd 1", "zstd 3", "zstd 6",
-    ] {
+    ]
+    .into_iter()
+    .filter(|_| compressions)
+    {
         lines.push(Line {
+            binary: polypack.clone(),
             label: format!("bundled 10×10, 2 thread(s), every step, {compression}"),
             scene: format!(
                 "{}\n[recording]\n{EVERY_STEP}compression = \"{compression}\"\n",
@@ -199,8 +248,10 @@ fn main() {
             runs.push(run(line, dir.path()));
         }
     }
-    println!("| run | wall s, min | wall s, median | CPU s, median | file MB | MB per t0 |");
-    println!("|---|---:|---:|---:|---:|---:|");
+    println!(
+        "| run | wall s, min | wall s, median | CPU s, median | peak memory MiB | file MB | MB per t0 |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|");
     for (line, runs) in lines.iter().zip(&runs) {
         let walls: Vec<f64> = runs.iter().map(|m| m.wall).collect();
         let min = walls.iter().copied().fold(f64::INFINITY, f64::min);
@@ -210,12 +261,18 @@ fn main() {
             .map(|m| m.cpu)
             .collect::<Option<Vec<f64>>>()
             .map(median);
+        let rss = runs
+            .iter()
+            .map(|m| m.rss)
+            .collect::<Option<Vec<f64>>>()
+            .map(|r| r.into_iter().fold(0.0, f64::max));
         let last = runs.last().expect("one run at least");
         let mb = last.file_bytes as f64 / 1e6;
         println!(
-            "| {} | {min:.2} | {wall:.2} | {} | {} | {} |",
+            "| {} | {min:.2} | {wall:.2} | {} | {} | {} | {} |",
             line.label,
             cpu.map_or("?".to_owned(), |c| format!("{c:.2}")),
+            rss.map_or("?".to_owned(), |r| format!("{r:.0}")),
             if line.record {
                 format!("{mb:.1}")
             } else {
