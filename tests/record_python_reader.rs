@@ -131,7 +131,9 @@ fn python_mcap_decodes_every_topic() {
 fn every_compression_setting_decodes_in_python() {
     let Some(python) = python() else { return };
     let dir = tempfile::tempdir().expect("temp dir");
-    for text in ["zstd -7", "zstd 1", "zstd 3", "zstd 19", "lz4", "none"] {
+    for text in [
+        "zstd -7", "zstd -3", "zstd 1", "zstd 3", "zstd 19", "lz4", "none",
+    ] {
         let compression = Compression::parse(text).expect("a scene spelling");
         let (path, logged) = synthetic(dir.path(), compression);
         let scan = Recording::open(&path).expect("open").scan().expect("scan");

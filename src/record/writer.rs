@@ -109,8 +109,11 @@ impl Compression {
     /// every spelling means one thing).
     pub const ZSTD_LEVELS: std::ops::RangeInclusive<i32> = -7..=22;
 
-    /// The default: zstd at level 1 (see `docs/recording.md` for the measurement).
-    pub const DEFAULT: Compression = Compression::Zstd { level: 1 };
+    /// The default: zstd's fast level −3. On recorded frames its files are 1.6 % larger than
+    /// level 1's at 1.7–1.9 times its speed, fast enough to keep up with the engine recording
+    /// every step; level 3 and above write 7–8 % less at a quarter of the speed or less
+    /// (docs/recording.md has the measurements).
+    pub const DEFAULT: Compression = Compression::Zstd { level: -3 };
 
     /// Parses the scene spelling: `"zstd"` (level 3), `"zstd N"`, `"lz4"`, `"none"`.
     pub fn parse(text: &str) -> Option<Compression> {
