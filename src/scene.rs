@@ -32,7 +32,8 @@
 //! steps_per_period = 20.0     # dt = λ / steps_per_period        (> 0)
 //! skin = 0.05                 # neighbour-list margin, units of ℓ0 (> 0)
 //! max_overlap_fraction = 0.1  # overlap area / smaller polygon area that stops a run (0 < f ≤ 1)
-//! membrane_interval = 10      # steps between membrane rebuilds  (≥ 1)
+//! membrane_interval = 200     # steps between membrane rebuilds  (≥ 1)
+//! ramp = "linear"             # "linear" | "smooth" (rate zero at both ends), every ramp
 //!
 //! [numerics.relaxation]       # when "the sample is allowed to relax" has finished
 //! force_tolerance = 1e-2      # largest unbalanced force / mean contact force (> 0)
@@ -121,6 +122,7 @@ use serde::{Deserialize, Serialize};
 use crate::contact::law::ContactParameters;
 use crate::dynamics::{EngineConfig, IntegratorKind};
 use crate::math::Real;
+use crate::protocol::ramp::RampProfile;
 use crate::record::Compression;
 use crate::sample::{MAX_CELLS, SampleSpec};
 
@@ -213,6 +215,8 @@ pub struct Numerics {
     pub max_overlap_fraction: Real,
     /// Steps between rebuilds of the membrane.
     pub membrane_interval: u32,
+    /// How every ramp goes from its start to its target.
+    pub ramp: RampProfile,
     pub relaxation: Relaxation,
 }
 
@@ -224,7 +228,8 @@ impl Default for Numerics {
             steps_per_period: engine.steps_per_period,
             skin: engine.skin,
             max_overlap_fraction: engine.max_overlap_fraction,
-            membrane_interval: 10,
+            membrane_interval: 200,
+            ramp: RampProfile::Linear,
             relaxation: Relaxation::default(),
         }
     }
@@ -673,6 +678,7 @@ impl Scene {
                 skin: n.skin,
                 max_overlap_fraction: n.max_overlap_fraction,
                 membrane_interval: i64::from(n.membrane_interval),
+                ramp: n.ramp,
                 relaxation: RawRelaxation {
                     force_tolerance: r.force_tolerance,
                     kinetic_tolerance: r.kinetic_tolerance,
@@ -925,6 +931,7 @@ struct RawNumerics {
     skin: f64,
     max_overlap_fraction: f64,
     membrane_interval: i64,
+    ramp: RampProfile,
     relaxation: RawRelaxation,
 }
 
@@ -937,6 +944,7 @@ impl Default for RawNumerics {
             skin: n.skin,
             max_overlap_fraction: n.max_overlap_fraction,
             membrane_interval: i64::from(n.membrane_interval),
+            ramp: n.ramp,
             relaxation: RawRelaxation::default(),
         }
     }
@@ -1687,6 +1695,7 @@ fn validate_numerics(check: &mut Checker, raw: &RawNumerics) -> Numerics {
             raw.membrane_interval,
             &format!("1 ≤ membrane_interval ≤ {} steps", u32::MAX),
         ),
+        ramp: raw.ramp,
         relaxation: Relaxation {
             force_tolerance: check.positive(
                 "numerics.relaxation.force_tolerance",

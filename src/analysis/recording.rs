@@ -4,11 +4,16 @@
 
 use serde::Serialize;
 
+use crate::contact::law::ContactParameters;
 use crate::record::{Frame, RecordError, Recording, proto, topic};
+use crate::scene::Scene;
 
 use super::envelope::{Envelope, EnvelopeAnalysis};
 use super::fabric::tiling_coordination;
-use super::failure::{FailureSurface, surface};
+use super::failure::{
+    Diagnosis, FailureLocalization, FailureSurface, TrialRow, surface, trial_rows,
+};
+use super::friction::{ProbeFriction, probe_friction};
 use super::probe::{Increment, ProbeDataError, envelope};
 use super::replay::strain_increment;
 use super::state::{StateAnalysis, analyse_state};
@@ -48,6 +53,18 @@ pub struct StageIncrement {
     pub d_eps_gamma: f64,
 }
 
+/// A stage that failed or did not relax, with the diagnostic its stage-end event carries.
+#[derive(Clone, Debug, Serialize)]
+pub struct StageDiagnosis {
+    pub stage: u32,
+    pub stage_name: String,
+    pub time: f64,
+    /// "failed" or "not relaxed".
+    pub outcome: String,
+    pub message: String,
+    pub diagnostic: Diagnosis,
+}
+
 /// Everything the analysis found in one recording.
 #[derive(Debug, Serialize)]
 pub struct RecordingAnalysis {
@@ -66,6 +83,13 @@ pub struct RecordingAnalysis {
     #[serde(skip)]
     pub increments: Vec<Increment>,
     pub failure: Option<FailureSurface>,
+    /// The friction of every probe state (sliding and near-cap contacts, margins).
+    pub probe_friction: Vec<ProbeFriction>,
+    /// Every failure trial with its diagnostic, and where the failed ones' motion was.
+    pub failure_trials: Vec<TrialRow>,
+    pub failure_localization: Option<FailureLocalization>,
+    /// The stages that failed or did not relax, from their stage-end events.
+    pub stage_diagnoses: Vec<StageDiagnosis>,
     /// What could not be computed, naming the topic and the scene setting that records it.
     pub missing: Vec<String>,
     /// The recording's truncation warning, if it was cut short.
@@ -123,6 +147,7 @@ pub fn gap_summary(gaps: &[GapReport]) -> Vec<String> {
 /// Reads and analyses `path`.
 pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisError> {
     let rec = Recording::open(path)?;
+    let law = contact_law(&rec);
     let topics = [
         topic::SAMPLE,
         topic::PARTICLES,
@@ -132,6 +157,7 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
         topic::PROBE,
         topic::FAILURE,
         topic::GAPS,
+        topic::EVENTS,
     ];
     let mut sample: Option<proto::Sample> = None;
     let mut n0 = 0.0;
@@ -144,6 +170,7 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
     let mut probe_states = Vec::new();
     let mut trials = Vec::new();
     let mut gaps = Vec::new();
+    let mut stage_diagnoses = Vec::new();
     let (mut seen_contacts, mut seen_state) = (false, false);
     let mut relaxed: Vec<(proto::SampleState, proto::Particles, proto::Membrane)> = Vec::new();
     for item in rec.frames(&topics) {
@@ -166,7 +193,16 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
                 let p = particles.as_ref().filter(|p| p.step == s.step);
                 let c = contacts.as_ref().filter(|c| c.step == s.step);
                 let m = membrane.as_ref().filter(|m| m.step == s.step);
-                states.push(analyse_state(&s, smp, n0, p, c, m, NORMAL_BINS));
+                states.push(analyse_state(
+                    &s,
+                    smp,
+                    n0,
+                    p,
+                    c,
+                    m,
+                    law.as_ref(),
+                    NORMAL_BINS,
+                ));
                 if let (true, Some(p), Some(m)) = (s.relaxed, p, m) {
                     relaxed.push((s.clone(), p.clone(), m.clone()));
                 }
@@ -174,6 +210,23 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
             Frame::Probe(p) => probe_states.push(*p),
             Frame::Trial(t) => trials.push(*t),
             Frame::Gap(g) => gaps.push(GapReport::from(&g)),
+            Frame::Event(e) => {
+                let outcome = match e.kind() {
+                    proto::EventKind::Failed => "failed",
+                    proto::EventKind::NotRelaxed => "not relaxed",
+                    _ => continue,
+                };
+                if let Some(d) = &e.diagnostic {
+                    stage_diagnoses.push(StageDiagnosis {
+                        stage: e.stage,
+                        stage_name: e.stage_name.clone(),
+                        time: e.time,
+                        outcome: outcome.into(),
+                        message: e.message.clone(),
+                        diagnostic: Diagnosis::from(d),
+                    });
+                }
+            }
             _ => {}
         }
     }
@@ -222,8 +275,13 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
             }
         })
         .collect();
+    let probe_friction = law
+        .as_ref()
+        .map(|l| probe_friction(&probe_states, l))
+        .unwrap_or_default();
     Ok(RecordingAnalysis {
         increments_between_states,
+        probe_friction,
         path: path.display().to_string(),
         k_n_mpa: k_n,
         particles: sample.x.len(),
@@ -234,8 +292,19 @@ pub fn analyse(path: &std::path::Path) -> Result<RecordingAnalysis, AnalysisErro
         probe,
         increments,
         failure: (!trials.is_empty()).then(|| surface(&trials, k_n)),
+        failure_trials: trial_rows(&trials, k_n),
+        failure_localization: (!trials.is_empty()).then(|| FailureLocalization::of(&trials)),
+        stage_diagnoses,
         missing,
         truncated: rec.truncation().map(|t| t.to_string()),
         gaps,
     })
+}
+
+/// The recording's contact law, from the scene in its run metadata (None for a recording
+/// without one: then margins are not counted).
+fn contact_law(rec: &Recording) -> Option<ContactParameters> {
+    let text = rec.run_metadata()?.get("resolved_config")?;
+    let scene = Scene::from_toml_str(text, "<recording>").ok()?;
+    Some(scene.engine_config().contact)
 }

@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use polypack::analysis::failure::Diagnosis;
 use polypack::protocol::execute::{Options, execute};
 use polypack::protocol::probe::Direction;
 use polypack::protocol::{Observer, Progress, Run, RunSummary, StageOutcome, StageReport};
@@ -126,7 +127,10 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
                     t.q * k_n,
                     t.q / t.p,
                     if t.stable { "stable" } else { &t.outcome }
-                )
+                );
+                if let (false, Some(d)) = (t.stable, &t.diagnostic) {
+                    eprintln!("    diagnostic: {}", Diagnosis::from(d).describe());
+                }
             });
         }
     };
@@ -140,6 +144,8 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             observer: Some(&mut display),
             on_probe_direction: Some(&on_direction),
             on_failure_trial: Some(&on_trial),
+            // A blow-up in a probe scene's stages stops `run` with its error and remedy.
+            drive_failure_skips_probe: false,
         },
     );
     if let Some(bar) = &bar {
@@ -355,13 +361,19 @@ pub fn summary_table(scene: &Scene, s: &RunSummary) -> String {
         if let StageOutcome::Failed { reason } = &r.outcome {
             let _ = writeln!(t, "    failed: {reason}");
         }
+        if r.outcome != StageOutcome::Relaxed {
+            let d = Diagnosis::from(&r.diagnostic);
+            let _ = writeln!(t, "    diagnostic: {}", d.describe());
+        }
     }
     if let Some(last) = s.stages.last() {
         let l = &last.end.ledger;
         let _ = writeln!(
             t,
             "energy ledger (units k_n ℓ0²): external work {:.4e}, elastic {:.4e}, kinetic {:.2e}, \
-             dissipated {:.4e} (viscous {:.4e}, sliding {:.4e}); residual {:.3e} = {:.2} % of the work",
+             dissipated {:.4e} (viscous {:.4e}, sliding {:.4e}); residual {:.3e} = {:.2} % of the work; \
+             with the work done against the normal springs ({:.4e}) instead of their ½δ² \
+             ({:.4e}): {:.2} %",
             l.external_work,
             l.elastic(),
             l.kinetic(),
@@ -369,7 +381,10 @@ pub fn summary_table(scene: &Scene, s: &RunSummary) -> String {
             l.dissipated_viscous,
             l.dissipated_sliding,
             l.residual(),
-            100.0 * l.residual() / l.external_work.abs().max(1e-300)
+            100.0 * l.residual() / l.external_work.abs().max(1e-300),
+            l.elastic_normal_work,
+            l.elastic_normal,
+            100.0 * l.work_residual() / l.external_work.abs().max(1e-300)
         );
     }
     let _ = writeln!(

@@ -10,7 +10,7 @@ use std::path::Path;
 use crate::contact::law::ContactHistory;
 use crate::dynamics::{EnergyLedger, EngineSnapshot, IntegratorState};
 use crate::math::{Point, Real, Vector};
-use crate::membrane::SegmentKind;
+use crate::membrane::{SegmentKind, split_segment_force};
 use crate::record::proto;
 use crate::record::{
     Frame, RecordError, Recorder, RecordingInfo, RecordingStats, WriterOptions, topic,
@@ -134,9 +134,11 @@ pub fn membrane_frame(run: &Run<'_>) -> Option<proto::Membrane> {
         fx: Vec::with_capacity(n),
         fy: Vec::with_capacity(n),
     };
+    let reference = run.loading.reference_points();
+    let nodes = mem.material_points();
     let (s1, s3) = (run.loading.s1, run.loading.s3);
     for (a, seg) in mem.segments().iter().enumerate() {
-        let c = mem.vertex(a);
+        let c = &nodes[a];
         m.x.push(pts[a].x);
         m.y.push(pts[a].y);
         m.particle.push(c.particle);
@@ -152,10 +154,10 @@ pub fn membrane_frame(run: &Run<'_>) -> Option<proto::Membrane> {
         m.kind.push(kind as i32);
         m.start_particle.push(start);
         m.end_particle.push(end);
-        let d = pts[(a + 1) % n] - pts[a];
-        // −Σ·N_out with N_out = rot_cw(d) = (d.y, −d.x).
-        m.fx.push(-s3 * d.y);
-        m.fy.push(s1 * d.x);
+        // The load the engine applied: −p N_out − q D·N_out,ref (loading.rs).
+        let f = split_segment_force(pts, reference, a, 0.5 * (s1 + s3), 0.5 * (s1 - s3));
+        m.fx.push(f.x);
+        m.fy.push(f.y);
     }
     Some(m)
 }
@@ -187,6 +189,8 @@ pub fn state_frame(run: &Run<'_>, m: &Measurement, relaxed: bool) -> proto::Samp
         area: m.area,
         coordination: m.coordination,
         contacts: m.contacts as u32,
+        contacts_sliding: m.mobilization.sliding as u32,
+        contacts_near_cap: m.mobilization.near_cap as u32,
         void_ratio: m.void_ratio,
         unbalanced: m.unbalanced,
         relaxed,
@@ -204,6 +208,7 @@ fn ledger_state(l: &EnergyLedger) -> proto::SampleState {
         dissipated_viscous: l.dissipated_viscous,
         dissipated_sliding: l.dissipated_sliding,
         external_work: l.external_work,
+        elastic_normal_work: l.elastic_normal_work,
         ..Default::default()
     }
 }
@@ -218,6 +223,7 @@ fn ledger_from_state(s: &proto::SampleState, initial: Real) -> EnergyLedger {
         dissipated_viscous: s.dissipated_viscous,
         dissipated_sliding: s.dissipated_sliding,
         external_work: s.external_work,
+        elastic_normal_work: s.elastic_normal_work,
         initial,
     }
 }
@@ -236,6 +242,7 @@ pub fn event(run: &Run<'_>, kind: proto::EventKind, stage: usize, message: Strin
             .map(|s| s.name.clone())
             .unwrap_or_default(),
         message,
+        diagnostic: None,
     }
 }
 
@@ -573,11 +580,13 @@ impl Observer for RecordingObserver {
             ),
             StageOutcome::Failed { reason } => (proto::EventKind::Failed, reason.clone()),
         };
-        self.log(
-            topic::EVENTS,
-            r.end.time,
-            Frame::Event(event(run, kind, r.index, msg)),
-        );
+        let mut ev = event(run, kind, r.index, msg);
+        // A stage that did not relax says how (a relaxed one has nothing to diagnose; its
+        // event stays as it was, and so do the golden recordings).
+        if !relaxed {
+            ev.diagnostic = Some(r.diagnostic.clone());
+        }
+        self.log(topic::EVENTS, r.end.time, Frame::Event(ev));
         if pk && relaxed {
             let cp = checkpoint_frame(run, r.index + 1);
             self.log(

@@ -2,11 +2,13 @@
 //! (Sec. III B), the membrane as the engine's loading, and what is measured on the way.
 
 pub mod capture;
+pub mod diagnostic;
 pub mod execute;
 pub mod failure;
 pub mod loading;
 pub mod measure;
 pub mod probe;
+pub mod ramp;
 pub mod runner;
 
 pub use loading::MembraneLoading;

@@ -178,6 +178,8 @@ impl Synthetic {
             area: 100.0 - r(),
             coordination: 4.0 + r(),
             contacts: 200,
+            contacts_sliding: 20,
+            contacts_near_cap: 25,
             void_ratio: 0.01 + r(),
             unbalanced: r(),
             kinetic_translation: r(),
@@ -187,6 +189,7 @@ impl Synthetic {
             dissipated_viscous: r(),
             dissipated_sliding: r(),
             external_work: r(),
+            elastic_normal_work: r(),
             relaxed: step.is_multiple_of(2),
         }
     }
@@ -206,6 +209,8 @@ impl Synthetic {
             stage,
             stage_name: name.to_owned(),
             message: message.to_owned(),
+            diagnostic: (kind == EventKind::Failed || kind == EventKind::NotRelaxed)
+                .then(Self::diagnostic),
         }
     }
 
@@ -271,6 +276,27 @@ impl Synthetic {
             q_hi: 2.1e-3,
             state: Some(self.state(step, time, 1, "axial loading")),
             steps: step,
+            diagnostic: Some(Self::diagnostic()),
+        }
+    }
+
+    /// A failure diagnostic with every field set.
+    pub fn diagnostic() -> proto::FailureDiagnostic {
+        proto::FailureDiagnostic {
+            kinetic_rate: 3.25,
+            kinetic_rate_std_error: 0.125,
+            rate_checks: 250,
+            rate_start: 2.0,
+            rate_end: 3.0,
+            rate_in_ramp: false,
+            rate_note: "synthetic".to_owned(),
+            kinetic: 1.5e-7,
+            top_share: 0.75,
+            top_particles: vec![9],
+            top_kinetic: vec![1.125e-7],
+            top_touching: 1,
+            top_detached: 0,
+            localization: proto::Localization::AtMembrane as i32,
         }
     }
 }

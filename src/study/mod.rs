@@ -9,10 +9,13 @@
 //!   A task interrupted midway (killed, out of time) is resumed: its recording is kept as
 //!   `run.partial-N.mcap`, and a probe task continues from the last checkpoint of its earlier
 //!   attempts into a fresh `run.mcap` (bit-identical to an uninterrupted run from there on). A
-//!   failure search records no checkpoints and is run again whole.
+//!   failure search records no checkpoints and is run again whole. A lock file
+//!   (`tasks/<name>/task.lock`, [`lock`]) keeps a second copy of a running task (a Slurm requeue)
+//!   from touching its files; a stale one, left by a killed copy on this host, is taken over.
 //! - [`run_local`]: every task not yet done, in parallel (rayon), then [`report::merge`].
 //! - [`slurm`]: the same tasks as a Slurm job array, with the merge as a dependent job.
 
+pub mod lock;
 pub mod report;
 pub mod slurm;
 
@@ -86,6 +89,19 @@ pub enum StudyError {
     },
     #[error("{0}")]
     Slurm(String),
+    #[error(
+        "task {name} is already running: its lock {} is held by {holder}. Two copies of one task \
+         (e.g. a Slurm job requeued while the first still runs) would overwrite each other's \
+         recording, so this one stops. If that process is gone (killed, its node lost: check \
+         with `squeue` or `ps`), remove {} and run the task again",
+        lock.display(),
+        lock.display()
+    )]
+    Locked {
+        name: String,
+        lock: PathBuf,
+        holder: String,
+    },
 }
 
 fn missing_recordings(dir: &Path, missing: &[(usize, PathBuf)]) -> String {
@@ -330,15 +346,20 @@ fn resume_point(task_dir: &Path, scene: &Scene) -> Option<(proto::Checkpoint, Pa
 pub enum TaskRun {
     /// The task was done (its `done.json` and a complete recording exist): nothing ran.
     AlreadyDone,
-    /// Ran from t = 0; `kept` names an earlier attempt's recording, kept under that name.
-    Ran { kept: Option<PathBuf> },
+    /// Ran from t = 0; `kept` names an earlier attempt's recording, kept under that name;
+    /// `probe_skipped` says why a probe task has no probe (its drive did not relax, or failed).
+    Ran {
+        kept: Option<PathBuf>,
+        probe_skipped: Option<String>,
+    },
     /// Continued from the checkpoint before stage `stage` (at simulated time `time`) of the
-    /// earlier attempt recorded in `from`; `kept` as for `Ran`.
+    /// earlier attempt recorded in `from`; `kept` and `probe_skipped` as for `Ran`.
     Resumed {
         kept: Option<PathBuf>,
         from: PathBuf,
         stage: usize,
         time: f64,
+        probe_skipped: Option<String>,
     },
 }
 
@@ -370,14 +391,20 @@ pub fn run_task(dir: &Path, plan: &Plan, index: usize) -> Result<TaskRun, StudyE
     let tdir = task_dir(dir, task);
     let path = task_recording(dir, task);
     let marker = tdir.join("done.json");
+    if marker.is_file() && recording_complete(&path) {
+        return Ok(TaskRun::AlreadyDone);
+    }
+    let scene = task_scene(&plan.scene()?, task);
+    std::fs::create_dir_all(&tdir).map_err(|e| io(&tdir, e))?;
+    // From here on this copy owns the task's files (see `lock`); the lock goes when it returns.
+    let task_lock = lock::TaskLock::acquire(&tdir, &task.name)?;
+    // Another copy may have finished between the check above and the lock: check again.
     if marker.is_file() {
         if recording_complete(&path) {
             return Ok(TaskRun::AlreadyDone);
         }
         std::fs::remove_file(&marker).map_err(|e| io(&marker, e))?;
     }
-    let scene = task_scene(&plan.scene()?, task);
-    std::fs::create_dir_all(&tdir).map_err(|e| io(&tdir, e))?;
     let kept = if path.exists() {
         let n = partial_recordings(&tdir).last().map_or(1, |(n, _)| n + 1);
         let partial = tdir.join(format!("run.partial-{n}.mcap"));
@@ -407,6 +434,9 @@ pub fn run_task(dir: &Path, plan: &Plan, index: usize) -> Result<TaskRun, StudyE
             recording: Some(path.clone()),
             metadata,
             resume: resume.as_ref().map(|(cp, _)| cp),
+            // A drive that blows up is this task's outcome (the state is unstable, as a failure
+            // trial counts it), recorded and reported as a skipped probe, not an error to retry.
+            drive_failure_skips_probe: true,
             ..Options::default()
         },
     );
@@ -421,16 +451,22 @@ pub fn run_task(dir: &Path, plan: &Plan, index: usize) -> Result<TaskRun, StudyE
         "probe_skipped": done.probe_skipped,
         "resumed_from": resume.as_ref().map(|(_, from)| file_name(from)),
         "resumed_before_stage": resume.as_ref().map(|(cp, _)| cp.stage),
+        "lock_taken_over": &task_lock.took_over,
     });
     std::fs::write(&marker, summary.to_string()).map_err(|e| io(&marker, e))?;
+    let probe_skipped = done.probe_skipped;
     Ok(match resume {
         Some((cp, from)) => TaskRun::Resumed {
             kept,
             from,
             stage: cp.stage as usize,
             time: cp.time,
+            probe_skipped,
         },
-        None => TaskRun::Ran { kept },
+        None => TaskRun::Ran {
+            kept,
+            probe_skipped,
+        },
     })
 }
 
