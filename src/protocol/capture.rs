@@ -69,10 +69,28 @@ pub fn particles_frame(run: &Run<'_>) -> proto::Particles {
 pub fn contacts_frame(run: &Run<'_>) -> proto::Contacts {
     let e = &run.engine;
     let cs = e.contacts();
+    let n = cs.len();
+    // Sized up front: recorded every step, the growth of 16 vectors showed in profiles.
+    let reals = || Vec::with_capacity(n);
     let mut m = proto::Contacts {
         step: e.step_count(),
         time: e.time(),
-        ..Default::default()
+        i: Vec::with_capacity(n),
+        j: Vec::with_capacity(n),
+        px: reals(),
+        py: reals(),
+        nx: reals(),
+        ny: reals(),
+        area: reals(),
+        delta: reals(),
+        xi: reals(),
+        r#fn: reals(),
+        ft: reals(),
+        c1x: reals(),
+        c1y: reals(),
+        c2x: reals(),
+        c2y: reals(),
+        sliding: Vec::with_capacity(n),
     };
     for c in cs {
         let o = &c.overlap;
@@ -101,10 +119,20 @@ pub fn membrane_frame(run: &Run<'_>) -> Option<proto::Membrane> {
     let mem = run.loading.membrane()?;
     let e = &run.engine;
     let pts = run.loading.points();
+    let n = pts.len();
     let mut m = proto::Membrane {
         step: e.step_count(),
         time: e.time(),
-        ..Default::default()
+        x: Vec::with_capacity(n),
+        y: Vec::with_capacity(n),
+        particle: Vec::with_capacity(n),
+        body_x: Vec::with_capacity(n),
+        body_y: Vec::with_capacity(n),
+        kind: Vec::with_capacity(n),
+        start_particle: Vec::with_capacity(n),
+        end_particle: Vec::with_capacity(n),
+        fx: Vec::with_capacity(n),
+        fy: Vec::with_capacity(n),
     };
     let reference = run.loading.reference_points();
     let nodes = mem.material_points();
@@ -364,6 +392,21 @@ pub fn restore_checkpoint(run: &mut Run<'_>, cp: &proto::Checkpoint) -> Result<u
     Ok(cp.stage as usize)
 }
 
+/// How the scene's `[recording]` table asks for its file to be written.
+pub fn writer_options(policy: &Policy) -> WriterOptions {
+    WriterOptions {
+        compression: policy.compression,
+        chunk_size: u64::from(policy.chunk_kib) << 10,
+        buffer_bytes: u64::from(policy.buffer_mib) << 20,
+        drop_when_behind: policy
+            .drop_when_behind
+            .iter()
+            .map(|t| format!("/{t}"))
+            .collect(),
+        ..WriterOptions::default()
+    }
+}
+
 /// Writes a run into an MCAP recording according to the scene's per-topic policy.
 pub struct RecordingObserver {
     recorder: Option<Recorder>,
@@ -388,7 +431,7 @@ impl RecordingObserver {
             seed: scene.sample.seed,
             extra,
         };
-        let recorder = Recorder::create(path, &info, WriterOptions::default())?;
+        let recorder = Recorder::create(path, &info, writer_options(&scene.recording))?;
         Ok(RecordingObserver {
             recorder: Some(recorder),
             policy: scene.recording.clone(),
