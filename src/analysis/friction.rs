@@ -6,7 +6,7 @@
 
 use serde::Serialize;
 
-use crate::contact::law::{ContactParameters, NEAR_CAP_MARGIN, friction_margin};
+use crate::contact::law::{ContactParameters, friction_margin, near_cap};
 use crate::record::proto;
 
 /// The margins the histogram counts below: 10⁻⁸ (at the cap, to rounding), 10⁻⁶ … 10⁻¹.
@@ -18,7 +18,7 @@ pub struct FrictionCounts {
     pub contacts: usize,
     /// Contacts flagged sliding (at the cap in the step recorded).
     pub sliding: usize,
-    /// Sliding, or with a margin below [`NEAR_CAP_MARGIN`]: as the engine counts
+    /// Sliding, or with a margin below 10⁻⁴ ([`near_cap`]): as the engine counts
     /// `contacts_near_cap` live.
     pub near_cap: usize,
     /// Contacts with a margin below each of [`MARGIN_THRESHOLDS`] (cumulative).
@@ -34,13 +34,13 @@ pub fn friction_counts(c: &proto::Contacts, p: &ContactParameters) -> FrictionCo
     };
     for k in 0..c.i.len() {
         let sliding = c.sliding.get(k).copied().unwrap_or(false);
-        let margin = match (c.delta.get(k), c.xi.get(k)) {
-            (Some(&d), Some(&x)) => friction_margin(d, x, p),
-            _ => None,
-        };
+        let (delta, xi) = (
+            c.delta.get(k).copied().unwrap_or(0.0),
+            c.xi.get(k).copied().unwrap_or(0.0),
+        );
         f.sliding += usize::from(sliding);
-        f.near_cap += usize::from(sliding || margin.is_some_and(|m| m < NEAR_CAP_MARGIN));
-        if let Some(m) = margin {
+        f.near_cap += usize::from(near_cap(sliding, delta, xi, p));
+        if let Some(m) = friction_margin(delta, xi, p) {
             for (n, t) in f.below.iter_mut().zip(MARGIN_THRESHOLDS) {
                 *n += usize::from(m < t);
             }

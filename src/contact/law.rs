@@ -165,6 +165,13 @@ pub fn friction_margin(delta: Real, xi: Real, p: &ContactParameters) -> Option<R
 /// probe's |dσ|/p (Sec. III B: 10⁻⁴).
 pub const NEAR_CAP_MARGIN: Real = 1e-4;
 
+/// Whether a contact is near the Coulomb cap: sliding in its last step, or with a friction margin
+/// below [`NEAR_CAP_MARGIN`] (stuck at or just under the cap).
+#[inline]
+pub fn near_cap(sliding: bool, delta: Real, xi: Real, p: &ContactParameters) -> bool {
+    sliding || friction_margin(delta, xi, p).is_some_and(|m| m < NEAR_CAP_MARGIN)
+}
+
 /// Reduced mass m* = (1/m_i + 1/m_j)⁻¹ from inverse masses (0 for a fixed body). Two fixed
 /// bodies get m* = 0: neither moves, and their dashpot must not produce an infinite force.
 #[inline]

@@ -3,7 +3,7 @@
 
 use nalgebra::Matrix2;
 
-use crate::contact::law::{ContactParameters, NEAR_CAP_MARGIN, friction_margin};
+use crate::contact::law::{ContactParameters, near_cap};
 use crate::dynamics::{Contact, Particles, PointLoad};
 use crate::math::{Real, Vector};
 
@@ -76,8 +76,8 @@ pub fn unbalanced_force_ratio(
 pub struct Mobilization {
     /// Contacts whose spring slid at the Coulomb cap in the last step.
     pub sliding: usize,
-    /// Contacts with a friction margin 1 − ζ|ξ|/(μδ) below [`NEAR_CAP_MARGIN`] (the sliding ones
-    /// included, and those stuck at or just under the cap).
+    /// Contacts near the cap ([`near_cap`]): sliding, or with a friction margin 1 − ζ|ξ|/(μδ)
+    /// below 10⁻⁴ (stuck at or just under the cap).
     pub near_cap: usize,
 }
 
@@ -88,10 +88,7 @@ pub fn mobilization(contacts: &[Contact], p: &ContactParameters) -> Mobilization
         if c.force.sliding {
             m.sliding += 1;
         }
-        let near = c.force.sliding
-            || friction_margin(c.overlap.delta, c.history.xi, p)
-                .is_some_and(|x| x < NEAR_CAP_MARGIN);
-        if near {
+        if near_cap(c.force.sliding, c.overlap.delta, c.history.xi, p) {
             m.near_cap += 1;
         }
     }
