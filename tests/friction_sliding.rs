@@ -10,15 +10,15 @@ use polypack::dynamics::{Engine, EngineConfig, LoadContext, Loading, Particles, 
 use polypack::math::{Point, Real, Vector};
 use polypack::protocol::measure::{Mobilization, mobilization};
 
-/// A normal load −f_n ŷ and a tangential load ramping as rate · t, applied at the middle of the
-/// square's bottom face (the contact's level), so that the pull does not tip the square.
-struct PushAndPull {
+/// A normal load −f_n ŷ and a tangential load f_t(t), applied at the middle of the square's
+/// bottom face (the contact's level), so that the pull does not tip the square.
+struct PushAndPull<F: Fn(Real) -> Real> {
     f_n: Real,
-    rate: Real,
+    f_t: F,
     square: u32,
 }
 
-impl Loading for PushAndPull {
+impl<F: Fn(Real) -> Real> Loading for PushAndPull<F> {
     fn loads(
         &mut self,
         ctx: &LoadContext<'_>,
@@ -29,7 +29,7 @@ impl Loading for PushAndPull {
         loads.push(PointLoad {
             particle: self.square,
             point: ctx.particles.position[k] - Vector::new(0.0, 0.5),
-            force: Vector::new(self.rate * ctx.time, -self.f_n),
+            force: Vector::new((self.f_t)(ctx.time), -self.f_n),
         });
         Ok(())
     }
@@ -48,7 +48,7 @@ fn sticks_below_coulomb_and_slides_above() {
     let rate = 2.0 * params.mu * f_n / ramp_time;
     let mut loading = PushAndPull {
         f_n,
-        rate,
+        f_t: |t: Real| rate * t,
         square: square as u32,
     };
     let mut e = Engine::new(p, EngineConfig::default());
@@ -97,33 +97,6 @@ fn sticks_below_coulomb_and_slides_above() {
     );
 }
 
-/// A normal load f_n and a tangential load that ramps to `ratio · μ f_n` over `ramp` and then
-/// stays, at the contact's level.
-struct HeldPull {
-    f_n: Real,
-    f_t: Real,
-    ramp: Real,
-    square: u32,
-}
-
-impl Loading for HeldPull {
-    fn loads(
-        &mut self,
-        ctx: &LoadContext<'_>,
-        loads: &mut Vec<PointLoad>,
-        _damped: &mut Vec<u32>,
-    ) -> Result<(), String> {
-        let k = self.square as usize;
-        let s = (ctx.time / self.ramp).min(1.0);
-        loads.push(PointLoad {
-            particle: self.square,
-            point: ctx.particles.position[k] - Vector::new(0.0, 0.5),
-            force: Vector::new(self.f_t * s, -self.f_n),
-        });
-        Ok(())
-    }
-}
-
 /// The sliding and near-cap counts recorded in /state (`measure::mobilization`, issue 15) on
 /// a block whose answer is known: held below μ f_n it sticks (0 sliding), with a friction margin
 /// 1 − f_t/(μ f_n) at rest, so it is near the cap exactly when that is below 1e-4; pushed past
@@ -143,10 +116,11 @@ fn mobilization_counts_a_block_held_below_and_pushed_past_coulomb() {
         let block = p.push(rectangle(20.0, 1.0), Point::new(0.0, -0.5), 0.0);
         p.fix(block);
         let square = p.push(rectangle(1.0, 1.0), Point::new(0.0, 0.5 - f_n), 0.0);
-        let mut loading = HeldPull {
+        // f_t ramps to ratio · μ f_n over 0.5 t0 and then stays.
+        let f_t = ratio * params.mu * f_n;
+        let mut loading = PushAndPull {
             f_n,
-            f_t: ratio * params.mu * f_n,
-            ramp: 0.5,
+            f_t: |t: Real| f_t * (t / 0.5).min(1.0),
             square: square as u32,
         };
         let mut e = Engine::new(p, EngineConfig::default());
