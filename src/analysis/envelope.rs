@@ -147,6 +147,41 @@ pub struct NoiseFloor {
     pub ratio_plastic: Real,
 }
 
+/// The remaining strain dε̃^p split by its parity in dσ̃ (`docs/probe.md`). Over the pairs of
+/// complete directions θ, θ + π, with the noise probe's dε̃^p (creep: the same in every
+/// direction) subtracted: the even part [dε̃^p(θ) + dε̃^p(θ + π)]/2, zero for any linear
+/// response and the signature of plasticity (Eq. (8): near zero in unloading directions), and
+/// the odd part [dε̃^p(θ) − dε̃^p(θ + π)]/2, which a linear, damped response leaves when its
+/// relaxation stops a little short. A one-sided plastic response has both of the same size.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PlasticParity {
+    /// Pairs compared.
+    pub pairs: usize,
+    /// The largest |even| and |odd| parts over the pairs, and the θ (radians) of the pair's
+    /// first direction with the largest even part.
+    pub even: Real,
+    pub odd: Real,
+    pub theta_even: Real,
+    /// |dε̃^p| of the noise probe that was subtracted (0 without one).
+    pub creep: Real,
+}
+
+impl PlasticParity {
+    /// Below this even/odd ratio the remaining strain is called linear (measured: 10⁻⁵ and less
+    /// for the linear residues of `docs/probe.md`, 0.7–1 for the plastic responses).
+    pub const LINEAR_RATIO: Real = 0.1;
+
+    /// even / odd (∞ when the odd part is 0).
+    pub fn ratio(&self) -> Real {
+        self.even / self.odd
+    }
+
+    /// Whether the remaining strain is a linear residue rather than plasticity.
+    pub fn is_linear(&self) -> bool {
+        self.ratio() < Self::LINEAR_RATIO
+    }
+}
+
 /// Everything derived from one envelope.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct EnvelopeAnalysis {
@@ -155,6 +190,8 @@ pub struct EnvelopeAnalysis {
     pub elastic: Option<ElasticFit>,
     pub plastic: Option<PlasticFit>,
     pub noise: Option<NoiseFloor>,
+    /// The remaining strain's parity in dσ̃ (None without a complete pair θ, θ + π).
+    pub parity: Option<PlasticParity>,
     /// Directions whose load or unload did not relax, with the outcome.
     pub incomplete: Vec<(u32, String)>,
 }
@@ -214,8 +251,46 @@ impl Envelope {
             elastic: self.elastic(),
             plastic: self.plastic(),
             noise: self.noise_floor(),
+            parity: self.parity(),
             incomplete,
         }
+    }
+
+    /// The remaining strain's parity in dσ̃ ([`PlasticParity`]): pairs k, k + n/2 of an even
+    /// number n of directions (None for odd n or without a complete pair).
+    pub fn parity(&self) -> Option<PlasticParity> {
+        let n = self.responses.len();
+        if n < 2 || n % 2 == 1 {
+            return None;
+        }
+        let creep = self
+            .noise
+            .as_ref()
+            .and_then(|r| r.d_eps_p)
+            .unwrap_or_else(Vector::zeros);
+        let mut parity = PlasticParity {
+            pairs: 0,
+            even: 0.0,
+            odd: 0.0,
+            theta_even: Real::NAN,
+            creep: creep.norm(),
+        };
+        for k in 0..n / 2 {
+            let (a, b) = (&self.responses[k], &self.responses[k + n / 2]);
+            let (Some(pa), Some(pb)) = (a.d_eps_p, b.d_eps_p) else {
+                continue;
+            };
+            let (pa, pb) = (pa - creep, pb - creep);
+            let even = ((pa + pb) * 0.5).norm();
+            let odd = ((pa - pb) * 0.5).norm();
+            parity.pairs += 1;
+            if parity.theta_even.is_nan() || even > parity.even {
+                parity.even = even;
+                parity.theta_even = a.theta;
+            }
+            parity.odd = parity.odd.max(odd);
+        }
+        (parity.pairs > 0).then_some(parity)
     }
 
     /// The elastic fit from the complete directions (None with fewer than 2).
@@ -427,6 +502,40 @@ pub fn model_envelope(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn parity_tells_a_one_sided_plastic_response_from_a_linear_residue() {
+        let el = Elasticity {
+            e: 0.1,
+            nu: 0.25,
+            alpha: 0.2,
+        };
+        // Eq. (34): one-sided about φ; the even part equals the odd part at the yield direction.
+        let plastic = model_envelope(&el, 1.0, 2.5, 50.0, 16, 1e-4);
+        let p = plastic.parity().expect("8 pairs");
+        assert_eq!(p.pairs, 8);
+        assert!((p.ratio() - 1.0).abs() < 0.05, "{p:?}");
+        assert!(!p.is_linear());
+        // A remaining strain c·dσ̃ (odd), plus a creep the noise probe measures: linear.
+        let mut linear = plastic.clone();
+        let creep = Vector::new(3e-7, -1e-7);
+        for r in &mut linear.responses {
+            r.d_eps_p = Some(r.d_sigma * 0.01 + creep);
+        }
+        linear.noise = Some(Response {
+            index: 16,
+            theta: 0.0,
+            d_sigma: Vector::zeros(),
+            d_eps: Some(creep),
+            d_eps_p: Some(creep),
+            loaded: "relaxed".into(),
+            unloaded: "relaxed".into(),
+        });
+        let l = linear.parity().expect("pairs");
+        assert!(l.even < 1e-15 && l.odd > 0.0, "{l:?}");
+        assert!(l.is_linear());
+        assert!((l.creep - creep.norm()).abs() < 1e-20);
+    }
 
     const ELASTIC: Elasticity = Elasticity {
         e: 0.7,

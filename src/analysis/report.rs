@@ -88,6 +88,22 @@ pub fn envelope_summary(a: &EnvelopeAnalysis, k_n: f64) -> String {
             n.median_d_eps_p
         );
     }
+    if let Some(p) = &a.parity {
+        let _ = writeln!(
+            t,
+            "plastic part by parity in dσ (docs/probe.md; the noise probe's {:.3e} subtracted): largest one-sided (even) part {:.3e} at θ = {:.1}°, largest odd part {:.3e}, even/odd = {:.2e}: {}",
+            p.creep,
+            p.even,
+            deg(p.theta_even),
+            p.odd,
+            p.ratio(),
+            if p.is_linear() {
+                "linear — the remaining strain is a relaxation residue, not plasticity, and φ, ψ, h above are not the plastic law"
+            } else {
+                "one-sided, as plasticity is"
+            }
+        );
+    }
     for (k, why) in &a.incomplete {
         let _ = writeln!(t, "direction {k} incomplete: {why}");
     }
