@@ -537,13 +537,7 @@ fn wrap_fragments(
     out.enclosed.sort_unstable();
     out.detached.sort_unstable();
     if !out.wrapped.is_empty() {
-        let lowest = (0..points.len())
-            .min_by(|&i, &j| {
-                let (p, q) = (points[i].pos, points[j].pos);
-                p.y.total_cmp(&q.y).then(p.x.total_cmp(&q.x))
-            })
-            .unwrap_or(0);
-        points.rotate_left(lowest);
+        rotate_to_lowest(points);
     }
     Ok(out)
 }
@@ -965,6 +959,12 @@ fn point_on_edge(q: &[Point], f: usize, t: Real) -> Point {
 /// its place) and the list is rotated to start at the lowest point again (ties: smallest x).
 fn close_past_start(mut points: Vec<ContourPoint>) -> Vec<ContourPoint> {
     points.remove(0);
+    rotate_to_lowest(&mut points);
+    points
+}
+
+/// Rotates a closed contour to start at its lowest point (ties: smallest x).
+fn rotate_to_lowest(points: &mut [ContourPoint]) {
     let lowest = (0..points.len())
         .min_by(|&i, &j| {
             let (p, q) = (points[i].pos, points[j].pos);
@@ -972,7 +972,6 @@ fn close_past_start(mut points: Vec<ContourPoint>) -> Vec<ContourPoint> {
         })
         .unwrap_or(0);
     points.rotate_left(lowest);
-    points
 }
 
 /// Closes the contour at its first point: drops trailing points that coincide with it and records

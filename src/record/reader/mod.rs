@@ -123,6 +123,26 @@ pub struct Recording {
 }
 
 impl Recording {
+    /// A recording of `len` bytes at `path` of which nothing has been read yet.
+    fn unread(path: PathBuf, len: u64) -> Recording {
+        Recording {
+            path,
+            len,
+            complete: false,
+            summary: false,
+            profile: String::new(),
+            library: String::new(),
+            schemas: HashMap::new(),
+            channels: Vec::new(),
+            metadata: Vec::new(),
+            attachments: Vec::new(),
+            statistics: None,
+            chunk_channels: None,
+            truncation: None,
+            scan: None,
+        }
+    }
+
     /// Opens a recording: footer and summary when present, otherwise one pass over the file.
     /// Fails only when nothing can be read: a missing, empty or non-MCAP file, or I/O errors.
     pub fn open(path: impl AsRef<Path>) -> Result<Recording, RecordError> {
@@ -158,22 +178,7 @@ impl Recording {
             return Err(RecordError::TooShort { path, len });
         }
 
-        let mut recording = Recording {
-            path,
-            len,
-            complete: false,
-            summary: false,
-            profile: String::new(),
-            library: String::new(),
-            schemas: HashMap::new(),
-            channels: Vec::new(),
-            metadata: Vec::new(),
-            attachments: Vec::new(),
-            statistics: None,
-            chunk_channels: None,
-            truncation: None,
-            scan: None,
-        };
+        let mut recording = Recording::unread(path, len);
         let footer = read_footer(&mut file, len).map_err(|error| RecordError::Read {
             path: recording.path.clone(),
             offset: len.saturating_sub(FOOTER_AND_MAGIC),
@@ -266,20 +271,8 @@ impl Recording {
             Some(scan) => Ok(scan.clone()),
             None => {
                 let mut probe = Recording {
-                    path: self.path.clone(),
-                    len: self.len,
                     complete: self.complete,
-                    summary: false,
-                    profile: String::new(),
-                    library: String::new(),
-                    schemas: HashMap::new(),
-                    channels: Vec::new(),
-                    metadata: Vec::new(),
-                    attachments: Vec::new(),
-                    statistics: None,
-                    chunk_channels: None,
-                    truncation: None,
-                    scan: None,
+                    ..Recording::unread(self.path.clone(), self.len)
                 };
                 probe.run_scan(false)
             }
