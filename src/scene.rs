@@ -34,6 +34,7 @@
 //! max_overlap_fraction = 0.1  # overlap area / smaller polygon area that stops a run (0 < f ≤ 1)
 //! membrane_interval = 200     # steps between membrane rebuilds  (≥ 1)
 //! ramp = "linear"             # "linear" | "smooth" (rate zero at both ends), every ramp
+//! membrane_at_stage_start = "rebuild" # "rebuild" (the loads jump) | "keep" (for probes)
 //!
 //! [numerics.relaxation]       # when "the sample is allowed to relax" has finished
 //! force_tolerance = 1e-2      # largest unbalanced force / mean contact force (> 0)
@@ -122,6 +123,7 @@ use serde::{Deserialize, Serialize};
 use crate::contact::law::ContactParameters;
 use crate::dynamics::{EngineConfig, IntegratorKind};
 use crate::math::Real;
+pub use crate::protocol::loading::MembraneAtStageStart;
 use crate::protocol::ramp::RampProfile;
 use crate::record::Compression;
 use crate::sample::{MAX_CELLS, SampleSpec};
@@ -217,6 +219,8 @@ pub struct Numerics {
     pub membrane_interval: u32,
     /// How every ramp goes from its start to its target.
     pub ramp: RampProfile,
+    /// Whether a stage starts with the membrane the last one ended with.
+    pub membrane_at_stage_start: MembraneAtStageStart,
     pub relaxation: Relaxation,
 }
 
@@ -230,6 +234,7 @@ impl Default for Numerics {
             max_overlap_fraction: engine.max_overlap_fraction,
             membrane_interval: 200,
             ramp: RampProfile::Linear,
+            membrane_at_stage_start: MembraneAtStageStart::Rebuild,
             relaxation: Relaxation::default(),
         }
     }
@@ -679,6 +684,7 @@ impl Scene {
                 max_overlap_fraction: n.max_overlap_fraction,
                 membrane_interval: i64::from(n.membrane_interval),
                 ramp: n.ramp,
+                membrane_at_stage_start: n.membrane_at_stage_start,
                 relaxation: RawRelaxation {
                     force_tolerance: r.force_tolerance,
                     kinetic_tolerance: r.kinetic_tolerance,
@@ -932,6 +938,7 @@ struct RawNumerics {
     max_overlap_fraction: f64,
     membrane_interval: i64,
     ramp: RampProfile,
+    membrane_at_stage_start: MembraneAtStageStart,
     relaxation: RawRelaxation,
 }
 
@@ -945,6 +952,7 @@ impl Default for RawNumerics {
             max_overlap_fraction: n.max_overlap_fraction,
             membrane_interval: i64::from(n.membrane_interval),
             ramp: n.ramp,
+            membrane_at_stage_start: n.membrane_at_stage_start,
             relaxation: RawRelaxation::default(),
         }
     }
@@ -1696,6 +1704,7 @@ fn validate_numerics(check: &mut Checker, raw: &RawNumerics) -> Numerics {
             &format!("1 ≤ membrane_interval ≤ {} steps", u32::MAX),
         ),
         ramp: raw.ramp,
+        membrane_at_stage_start: raw.membrane_at_stage_start,
         relaxation: Relaxation {
             force_tolerance: check.positive(
                 "numerics.relaxation.force_tolerance",

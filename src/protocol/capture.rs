@@ -9,14 +9,16 @@ use std::path::Path;
 
 use crate::contact::law::ContactHistory;
 use crate::dynamics::{EnergyLedger, EngineSnapshot, IntegratorState};
-use crate::math::{Point, Real, Vector};
+use crate::math::{Isometry, Point, Real, Vector};
 use crate::membrane::{SegmentKind, split_segment_force};
 use crate::record::proto;
 use crate::record::{
     Frame, RecordError, Recorder, RecordingInfo, RecordingStats, WriterOptions, topic,
 };
 use crate::scene::{Recording as Policy, Scene};
+use nalgebra::{Complex, Translation2, UnitComplex};
 
+use super::loading::{LoadingState, MembraneAtStageStart};
 use super::runner::{Measurement, Observer, Run, StageOutcome, StageReport};
 
 /// The static sample: shapes in their body frames, masses, initial poses.
@@ -288,7 +290,66 @@ pub fn checkpoint_frame(run: &Run<'_>, next_stage: usize) -> proto::Checkpoint {
         cp.contact_vt.push(h.vt);
     }
     cp.ledger = Some(ledger_state(&snap.ledger));
+    if run.scene.numerics.membrane_at_stage_start == MembraneAtStageStart::Keep {
+        cp.membrane_state = run.loading.state().map(|s| loading_state_frame(&s));
+    }
     cp
+}
+
+/// The membrane loading's state as Checkpoint field 23.
+fn loading_state_frame(s: &LoadingState) -> proto::MembraneLoadingState {
+    let mut m = proto::MembraneLoadingState {
+        steps_since_build: s.since_build,
+        window: s.window,
+        ..Default::default()
+    };
+    for pose in &s.built_on {
+        m.built_x.push(pose.translation.x);
+        m.built_y.push(pose.translation.y);
+        m.built_cos.push(pose.rotation.re);
+        m.built_sin.push(pose.rotation.im);
+    }
+    for (i, j) in &s.pairs {
+        m.pair_i.push(*i);
+        m.pair_j.push(*j);
+    }
+    for [x, y, a] in &s.pose_sums {
+        m.sum_x.push(*x);
+        m.sum_y.push(*y);
+        m.sum_angle.push(*a);
+    }
+    m
+}
+
+/// Checkpoint field 23 back as the loading's state.
+fn loading_state_from_frame(m: &proto::MembraneLoadingState) -> Result<LoadingState, String> {
+    let n = m.built_x.len();
+    if [m.built_y.len(), m.built_cos.len(), m.built_sin.len()] != [n; 3]
+        || m.pair_i.len() != m.pair_j.len()
+        || [m.sum_x.len(), m.sum_y.len(), m.sum_angle.len()] != [m.sum_x.len(); 3]
+    {
+        return Err("the checkpoint's membrane state has arrays of unequal lengths".into());
+    }
+    let built_on = (0..n)
+        .map(|k| {
+            let rotation = UnitComplex::new_unchecked(Complex::new(m.built_cos[k], m.built_sin[k]));
+            Isometry::from_parts(Translation2::new(m.built_x[k], m.built_y[k]), rotation)
+        })
+        .collect();
+    Ok(LoadingState {
+        built_on,
+        pairs: m
+            .pair_i
+            .iter()
+            .copied()
+            .zip(m.pair_j.iter().copied())
+            .collect(),
+        since_build: m.steps_since_build,
+        pose_sums: (0..m.sum_x.len())
+            .map(|k| [m.sum_x[k], m.sum_y[k], m.sum_angle[k]])
+            .collect(),
+        window: m.window,
+    })
 }
 
 /// Puts `run` (made fresh from the same scene) in the state of checkpoint `cp`; returns the
@@ -388,7 +449,19 @@ pub fn restore_checkpoint(run: &mut Run<'_>, cp: &proto::Checkpoint) -> Result<u
     run.engine.restore(&snapshot)?;
     run.loading.s1 = cp.sigma1;
     run.loading.s3 = cp.sigma3;
-    run.loading.invalidate();
+    match &cp.membrane_state {
+        // The membrane the checkpointed run had, so the next stage meets the same loads.
+        Some(m) => {
+            let state = loading_state_from_frame(m)?;
+            let (_, offsets) = run.engine.world_vertices();
+            let offsets = offsets.to_vec();
+            run.loading
+                .restore(&state, &run.engine.particles, &offsets)?;
+        }
+        // Written before the membrane state was kept, or under membrane_at_stage_start =
+        // "rebuild": a rebuild on the restored configuration, as the checkpointed run did.
+        None => run.loading.invalidate(),
+    }
     Ok(cp.stage as usize)
 }
 

@@ -34,6 +34,8 @@
 
 use std::time::{Duration, Instant};
 
+use serde::{Deserialize, Serialize};
+
 use crate::dynamics::{LoadContext, Loading, Particles, PointLoad};
 use crate::math::{Isometry, Point, Real, Vector};
 use crate::membrane::{BoundaryLoad, Membrane, boundary_loads_split, enclosed_area};
@@ -45,6 +47,32 @@ use crate::membrane::{BoundaryLoad, Membrane, boundary_loads_split, enclosed_are
 /// mean configuration filters out have amplitudes of 10⁻⁴–10⁻³ ℓ0. Half the default skin of the
 /// neighbour list.
 pub const REBUILD_MOVE: Real = 0.025;
+
+/// What a stage start does to the membrane, a scene setting (`numerics.membrane_at_stage_start`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MembraneAtStageStart {
+    /// The next stage (and a run restored from the checkpoint at the stage end) meets the
+    /// membrane and loads the last stage ended with; rebuilds follow the interval and
+    /// [`REBUILD_MOVE`] only. What a probe needs (`docs/probe.md`).
+    Keep,
+    /// Rebuild at the first step of every stage on that step's configuration
+    /// ([`MembraneLoading::invalidate`]): every run before 2026-12-17, and still the default,
+    /// because with `Keep` the 20 × 20 sample's axial stage to q = 0.5 p does not relax in
+    /// 10 t0 (`docs/probe.md`, "Still open").
+    #[default]
+    Rebuild,
+}
+
+impl MembraneAtStageStart {
+    /// The scene-file name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            MembraneAtStageStart::Keep => "keep",
+            MembraneAtStageStart::Rebuild => "rebuild",
+        }
+    }
+}
 
 /// The membrane under an applied stress Σ = diag(σ3, σ1) (both divided by k_n).
 pub struct MembraneLoading {
@@ -71,9 +99,29 @@ pub struct MembraneLoading {
     built_on: Vec<Isometry>,
     built_vertices: Vec<Point>,
     reference_points: Vec<Point>,
+    /// The candidate neighbour pairs the membrane was last built with (kept for [`state`]).
+    ///
+    /// [`state`]: MembraneLoading::state
+    build_pairs: Vec<(u32, u32)>,
     /// Sums of (x, y, angle) per particle over the steps since the last rebuild, and how many.
     pose_sums: Vec<[Real; 3]>,
     window: u32,
+}
+
+/// What [`MembraneLoading`] carries from one step to the next, beyond the applied stress: enough
+/// to rebuild the very membrane it had, so that a run restored from a checkpoint continues
+/// bit-identically without a rebuild (a rebuild at a stage start is a jump of the loads:
+/// [`MembraneLoading::invalidate`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoadingState {
+    /// The mean configuration the membrane was last built on.
+    pub built_on: Vec<Isometry>,
+    /// The candidate neighbour pairs of that build.
+    pub pairs: Vec<(u32, u32)>,
+    pub since_build: u32,
+    /// Sums of (x, y, angle) per particle over the window's steps, and how many.
+    pub pose_sums: Vec<[Real; 3]>,
+    pub window: u32,
 }
 
 impl MembraneLoading {
@@ -97,6 +145,7 @@ impl MembraneLoading {
             built_on: Vec::new(),
             built_vertices: Vec::new(),
             reference_points: Vec::new(),
+            build_pairs: Vec::new(),
             pose_sums: Vec::new(),
             window: 0,
         }
@@ -134,12 +183,88 @@ impl MembraneLoading {
     }
 
     /// Forces a rebuild at the next step (the last membrane stays readable until then), on the
-    /// configuration of that step: a stage starts afresh, so that a checkpoint taken at a stage
-    /// end needs no membrane to continue bit-identically.
+    /// configuration of that step. The loads jump there: the deviatoric part moves from the
+    /// mean configuration of the last build to the current one, and the contour may change. At
+    /// a relaxed state that jump rings the packing and takes the contacts that slid on the way
+    /// off their Coulomb cap (docs/probe.md), so it is done only where there is no membrane
+    /// state to carry over (`numerics.membrane_at_stage_start = "rebuild"`, old checkpoints).
     pub fn invalidate(&mut self) {
         self.since_build = self.interval;
         self.window = 0;
         self.pose_sums.clear();
+    }
+
+    /// The state to carry over (None before the first build).
+    pub fn state(&self) -> Option<LoadingState> {
+        self.membrane.as_ref()?;
+        Some(LoadingState {
+            built_on: self.built_on.clone(),
+            pairs: self.build_pairs.clone(),
+            since_build: self.since_build,
+            pose_sums: self.pose_sums.clone(),
+            window: self.window,
+        })
+    }
+
+    /// Puts the loading in `state` for `particles`, whose world vertices are laid out by
+    /// `offsets` (the engine's): the membrane is rebuilt on the state's configuration and pairs,
+    /// which gives the membrane that state was taken from, and its schedule and window go on.
+    pub fn restore(
+        &mut self,
+        state: &LoadingState,
+        particles: &Particles,
+        offsets: &[u32],
+    ) -> Result<(), String> {
+        let n = particles.len();
+        if state.built_on.len() != n || state.pose_sums.len() != n {
+            return Err(format!(
+                "the membrane state has {} poses and {} window sums for {n} particles",
+                state.built_on.len(),
+                state.pose_sums.len()
+            ));
+        }
+        self.built_on.clone_from(&state.built_on);
+        self.build(particles, offsets, &state.pairs)?;
+        self.since_build = state.since_build;
+        self.pose_sums.clone_from(&state.pose_sums);
+        self.window = state.window;
+        // Where the membrane is now, for what is measured before the next step.
+        self.poses.clear();
+        self.poses.extend((0..n).map(|k| particles.pose(k)));
+        let m = self.membrane.as_ref().expect("built above");
+        m.place(&self.poses, &mut self.points);
+        Ok(())
+    }
+
+    /// Builds the membrane on `self.built_on` with the candidate pairs `pairs`.
+    fn build(
+        &mut self,
+        particles: &Particles,
+        offsets: &[u32],
+        pairs: &[(u32, u32)],
+    ) -> Result<(), String> {
+        self.offsets.clear();
+        self.offsets.extend(offsets.iter().map(|&o| o as usize));
+        self.built_vertices.clear();
+        for (k, pose) in self.built_on.iter().enumerate() {
+            self.built_vertices
+                .extend(particles.shape[k].vertices().iter().map(|v| pose * v));
+        }
+        let m = Membrane::build(
+            &self.built_vertices,
+            &self.offsets,
+            &self.built_on,
+            pairs,
+            self.theta_th,
+        )
+        .map_err(|e| format!("membrane: {e}"))?;
+        m.place(&self.built_on, &mut self.reference_points);
+        self.touching = m.touching_particles();
+        self.membrane = Some(m);
+        self.build_pairs.clear();
+        self.build_pairs.extend_from_slice(pairs);
+        self.since_build = 0;
+        Ok(())
     }
 
     /// Whether a particle on the membrane has moved, since the configuration the membrane was
@@ -212,25 +337,7 @@ impl Loading for MembraneLoading {
                 self.window = 0;
             }
             self.take_mean();
-            self.offsets.clear();
-            self.offsets.extend(ctx.offsets.iter().map(|&o| o as usize));
-            self.built_vertices.clear();
-            for (k, pose) in self.built_on.iter().enumerate() {
-                self.built_vertices
-                    .extend(p.shape[k].vertices().iter().map(|v| pose * v));
-            }
-            let m = Membrane::build(
-                &self.built_vertices,
-                &self.offsets,
-                &self.built_on,
-                ctx.pairs,
-                self.theta_th,
-            )
-            .map_err(|e| format!("membrane: {e}"))?;
-            m.place(&self.built_on, &mut self.reference_points);
-            self.touching = m.touching_particles();
-            self.membrane = Some(m);
-            self.since_build = 0;
+            self.build(p, ctx.offsets, ctx.pairs)?;
             self.rebuilds += 1;
         }
         self.since_build += 1;

@@ -13,7 +13,7 @@ use crate::sample::{Sample, SampleError, SampleSummary};
 use crate::scene::{Scene, Stage};
 
 use super::diagnostic::{KineticCheck, diagnostic, kinetic_rate, localization, particle_kinetic};
-use super::loading::MembraneLoading;
+use super::loading::{MembraneAtStageStart, MembraneLoading};
 use super::measure::{
     Mobilization, coordination, love_stress, mobilization, unbalanced_force_ratio, void_ratio,
 };
@@ -320,9 +320,12 @@ impl<'s> Run<'s> {
         let targets = self.scene.stage_targets();
         for k in first..self.scene.stages.len() {
             let report = self.run_stage(k, targets[k], observer)?;
-            // The membrane is rebuilt at the first step of every stage, so that a checkpoint
-            // taken at a stage end needs no membrane to continue bit-identically.
-            self.loading.invalidate();
+            // The next stage meets the membrane and loads this one ended with, unless the scene
+            // asks for the rebuild every stage start used to do (a jump of the loads that rings
+            // a relaxed packing: docs/probe.md).
+            if self.scene.numerics.membrane_at_stage_start == MembraneAtStageStart::Rebuild {
+                self.loading.invalidate();
+            }
             observer.stage_end(self, &report);
             let failed = matches!(report.outcome, StageOutcome::Failed { .. });
             stages.push(report);

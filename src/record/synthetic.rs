@@ -240,6 +240,19 @@ impl Synthetic {
             ledger: Some(self.state(step, time, stage, "ledger")),
             ledger_initial: self.rng.random_range(0.0..1e-3),
             initialized: true,
+            membrane_state: Some(proto::MembraneLoadingState {
+                built_x: self.around(n, |_| 0.0, 1.0),
+                built_y: self.around(n, |_| 0.0, 1.0),
+                built_cos: self.around(n, |_| 1.0, 1e-3),
+                built_sin: self.around(n, |_| 0.0, 1e-3),
+                pair_i: contacts.i.clone(),
+                pair_j: contacts.j.clone(),
+                steps_since_build: 3,
+                window: 3,
+                sum_x: self.around(n, |_| 0.0, 3.0),
+                sum_y: self.around(n, |_| 0.0, 3.0),
+                sum_angle: self.around(n, |_| 0.0, 3e-3),
+            }),
         }
     }
 }
