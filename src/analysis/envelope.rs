@@ -182,6 +182,16 @@ impl PlasticParity {
     }
 }
 
+/// What the noise probe (magnitude 0, the same history) measured: the creep of the base state
+/// by the time of the LOADED and of the UNLOADED states. It is the same in every direction, so
+/// the analysis subtracts it from each before the fits (`docs/probe.md`: a base whose contacts
+/// are still at the Coulomb cap creeps, 10⁻¹⁰–10⁻⁶ per probe).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Creep {
+    pub d_eps: Vector,
+    pub d_eps_p: Vector,
+}
+
 /// Everything derived from one envelope.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct EnvelopeAnalysis {
@@ -190,6 +200,9 @@ pub struct EnvelopeAnalysis {
     pub elastic: Option<ElasticFit>,
     pub plastic: Option<PlasticFit>,
     pub noise: Option<NoiseFloor>,
+    /// The creep subtracted from every direction before the elastic and plastic fits and the
+    /// parity (None without a complete noise probe: nothing subtracted).
+    pub creep: Option<Creep>,
     /// The remaining strain's parity in dσ̃ (None without a complete pair θ, θ + π).
     pub parity: Option<PlasticParity>,
     /// Directions whose load or unload did not relax, with the outcome.
@@ -237,7 +250,8 @@ pub fn wrap(angle: Real) -> Real {
 }
 
 impl Envelope {
-    /// Analyses the envelope (Sec. IV B and C).
+    /// Analyses the envelope (Sec. IV B and C): the fits and the parity are of the responses
+    /// with the noise probe's creep subtracted ([`Envelope::without_creep`]).
     pub fn analyse(&self) -> EnvelopeAnalysis {
         let incomplete = self
             .responses
@@ -245,15 +259,41 @@ impl Envelope {
             .filter(|r| !r.complete())
             .map(|r| (r.index, format!("load {}, unload {}", r.loaded, r.unloaded)))
             .collect();
+        let corrected = self.without_creep();
         EnvelopeAnalysis {
             p: self.p,
             q: self.q,
-            elastic: self.elastic(),
-            plastic: self.plastic(),
+            elastic: corrected.elastic(),
+            plastic: corrected.plastic(),
             noise: self.noise_floor(),
+            creep: self.creep(),
             parity: self.parity(),
             incomplete,
         }
+    }
+
+    /// The noise probe's strains ([`Creep`]), when it completed both states.
+    pub fn creep(&self) -> Option<Creep> {
+        let noise = self.noise.as_ref()?;
+        Some(Creep {
+            d_eps: noise.d_eps?,
+            d_eps_p: noise.d_eps_p?,
+        })
+    }
+
+    /// The envelope with the creep taken out of every direction: dε̃ − dε̃_noise after loading
+    /// and dε̃^p − dε̃^p_noise after unloading, so that what remains is the response to dσ̃
+    /// alone (plastic strain per direction, and the elastic dε̃^e = dε̃ − dε̃^p of Eq. (10)).
+    /// Unchanged without a complete noise probe; the noise probe itself is kept as it was.
+    pub fn without_creep(&self) -> Envelope {
+        let mut e = self.clone();
+        if let Some(c) = self.creep() {
+            for r in &mut e.responses {
+                r.d_eps = r.d_eps.map(|x| x - c.d_eps);
+                r.d_eps_p = r.d_eps_p.map(|x| x - c.d_eps_p);
+            }
+        }
+        e
     }
 
     /// The remaining strain's parity in dσ̃ ([`PlasticParity`]): pairs k, k + n/2 of an even
@@ -542,6 +582,52 @@ mod tests {
         nu: 0.23,
         alpha: -0.11,
     };
+
+    #[test]
+    fn a_creep_the_noise_probe_measures_is_taken_out_of_every_fit() {
+        // Eq. (34) plus a creep of the base state that grows with time: c1 by the loaded
+        // state, c2 by the unloaded one, in every direction and in the zero-magnitude probe.
+        let (phi, psi, h) = (1.9, 1.7, 0.5);
+        let exact = model_envelope(&ELASTIC, phi, psi, h, 16, 1e-6);
+        let (c1, c2) = (Vector::new(1.5e-6, -0.7e-6), Vector::new(3e-6, -1.4e-6));
+        let mut creeping = exact.clone();
+        for r in &mut creeping.responses {
+            r.d_eps = r.d_eps.map(|x| x + c1);
+            r.d_eps_p = r.d_eps_p.map(|x| x + c2);
+        }
+        creeping.noise = Some(Response {
+            index: 16,
+            theta: 0.0,
+            d_sigma: Vector::zeros(),
+            d_eps: Some(c1),
+            d_eps_p: Some(c2),
+            loaded: "relaxed".into(),
+            unloaded: "relaxed".into(),
+        });
+        let a = creeping.analyse();
+        assert_eq!(
+            a.creep,
+            Some(Creep {
+                d_eps: c1,
+                d_eps_p: c2
+            })
+        );
+        let el = a.elastic.expect("elastic").least_squares;
+        assert!((el.e - ELASTIC.e).abs() < 1e-9 * ELASTIC.e, "{el:?}");
+        assert!((el.nu - ELASTIC.nu).abs() < 1e-8, "{el:?}");
+        let p = a.plastic.expect("plastic");
+        assert!(wrap(p.phi - phi).abs() < 1e-8, "φ {} vs {phi}", p.phi);
+        assert!(wrap(p.psi - psi).abs() < 1e-8, "ψ {} vs {psi}", p.psi);
+        assert!((p.h - h).abs() < 1e-8 * h, "h {} vs {h}", p.h);
+        // Without the subtraction the creep, larger than the plastic part, decides ψ and h.
+        let mut blind = creeping.clone();
+        blind.noise = None;
+        let b = blind.analyse().plastic.expect("plastic");
+        assert!(
+            wrap(b.psi - psi).abs() > 0.1 || (b.h - h).abs() > 0.1 * h,
+            "{b:?}"
+        );
+    }
 
     #[test]
     fn tensor_and_constants_invert_each_other() {

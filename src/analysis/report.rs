@@ -88,6 +88,14 @@ pub fn envelope_summary(a: &EnvelopeAnalysis, k_n: f64) -> String {
             n.median_d_eps_p
         );
     }
+    if let Some(c) = &a.creep {
+        let _ = writeln!(
+            t,
+            "creep of the base (the noise probe, subtracted from every direction before the fits above): |dε| = {:.3e} by the loaded state, |dε^p| = {:.3e} by the unloaded one",
+            c.d_eps.norm(),
+            c.d_eps_p.norm()
+        );
+    }
     if let Some(p) = &a.parity {
         let _ = writeln!(
             t,
