@@ -35,6 +35,7 @@
 //! membrane_interval = 200     # steps between membrane rebuilds  (≥ 1)
 //! ramp = "linear"             # "linear" | "smooth" (rate zero at both ends), every ramp
 //! membrane_at_stage_start = "rebuild" # "rebuild" (the loads jump) | "keep" (for probes)
+//! membrane_reference = "built" # deviatoric load on "built" (last build) | "following" shape
 //!
 //! [numerics.relaxation]       # when "the sample is allowed to relax" has finished
 //! force_tolerance = 1e-2      # largest unbalanced force / mean contact force (> 0)
@@ -123,7 +124,7 @@ use serde::{Deserialize, Serialize};
 use crate::contact::law::ContactParameters;
 use crate::dynamics::{EngineConfig, IntegratorKind};
 use crate::math::Real;
-pub use crate::protocol::loading::MembraneAtStageStart;
+pub use crate::protocol::loading::{MembraneAtStageStart, MembraneReference};
 use crate::protocol::ramp::RampProfile;
 use crate::record::Compression;
 use crate::sample::{MAX_CELLS, SampleSpec};
@@ -221,6 +222,8 @@ pub struct Numerics {
     pub ramp: RampProfile,
     /// Whether a stage starts with the membrane the last one ended with.
     pub membrane_at_stage_start: MembraneAtStageStart,
+    /// Which shape the deviatoric part of the membrane's load acts on.
+    pub membrane_reference: MembraneReference,
     pub relaxation: Relaxation,
 }
 
@@ -235,6 +238,7 @@ impl Default for Numerics {
             membrane_interval: 200,
             ramp: RampProfile::Linear,
             membrane_at_stage_start: MembraneAtStageStart::Rebuild,
+            membrane_reference: MembraneReference::Built,
             relaxation: Relaxation::default(),
         }
     }
@@ -685,6 +689,7 @@ impl Scene {
                 membrane_interval: i64::from(n.membrane_interval),
                 ramp: n.ramp,
                 membrane_at_stage_start: n.membrane_at_stage_start,
+                membrane_reference: n.membrane_reference,
                 relaxation: RawRelaxation {
                     force_tolerance: r.force_tolerance,
                     kinetic_tolerance: r.kinetic_tolerance,
@@ -939,6 +944,7 @@ struct RawNumerics {
     membrane_interval: i64,
     ramp: RampProfile,
     membrane_at_stage_start: MembraneAtStageStart,
+    membrane_reference: MembraneReference,
     relaxation: RawRelaxation,
 }
 
@@ -953,6 +959,7 @@ impl Default for RawNumerics {
             membrane_interval: i64::from(n.membrane_interval),
             ramp: n.ramp,
             membrane_at_stage_start: n.membrane_at_stage_start,
+            membrane_reference: n.membrane_reference,
             relaxation: RawRelaxation::default(),
         }
     }
@@ -1705,6 +1712,7 @@ fn validate_numerics(check: &mut Checker, raw: &RawNumerics) -> Numerics {
         ),
         ramp: raw.ramp,
         membrane_at_stage_start: raw.membrane_at_stage_start,
+        membrane_reference: raw.membrane_reference,
         relaxation: Relaxation {
             force_tolerance: check.positive(
                 "numerics.relaxation.force_tolerance",

@@ -13,6 +13,10 @@ use polypack::protocol::{Observer, Run, StageReport};
 use polypack::scene::Scene;
 
 fn scene(at_stage_start: &str) -> Scene {
+    scene_with(at_stage_start, "built")
+}
+
+fn scene_with(at_stage_start: &str, reference: &str) -> Scene {
     let text = format!(
         r#"
 [sample]
@@ -22,6 +26,7 @@ seed = 2
 
 [numerics]
 membrane_at_stage_start = "{at_stage_start}"
+membrane_reference = "{reference}"
 
 [[stages]]
 kind = "isotropic"
@@ -138,6 +143,17 @@ fn a_stage_start_keeps_the_membrane_and_its_loads() {
 /// ones the uninterrupted run had at that step, bit for bit.
 #[test]
 fn a_restored_run_meets_the_same_membrane() {
+    restored_run_meets_the_same_loads("built");
+}
+
+/// The same with the deviatoric load on the following reference shape, whose nodes move every
+/// step and must come back from the checkpoint as they were.
+#[test]
+fn a_restored_run_meets_the_same_following_reference() {
+    restored_run_meets_the_same_loads("following");
+}
+
+fn restored_run_meets_the_same_loads(reference: &str) {
     struct Capture {
         checkpoint: Option<polypack::record::proto::Checkpoint>,
         first_loads: Option<Vec<PointLoad>>,
@@ -157,7 +173,7 @@ fn a_restored_run_meets_the_same_membrane() {
             }
         }
     }
-    let s = scene("keep");
+    let s = scene_with("keep", reference);
     let mut run = Run::new(&s).expect("a run");
     let mut cap = Capture {
         checkpoint: None,
@@ -195,7 +211,7 @@ fn a_restored_run_meets_the_same_membrane() {
     }
 
     // Under "rebuild" the checkpoint has no membrane: a restore rebuilds, as the run did.
-    let s = scene("rebuild");
+    let s = scene_with("rebuild", reference);
     let mut run = Run::new(&s).expect("a run");
     let mut cap = Capture {
         checkpoint: None,

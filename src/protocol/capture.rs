@@ -318,6 +318,10 @@ fn loading_state_frame(s: &LoadingState) -> proto::MembraneLoadingState {
         m.sum_y.push(*y);
         m.sum_angle.push(*a);
     }
+    for r in &s.reference {
+        m.reference_x.push(r.x);
+        m.reference_y.push(r.y);
+    }
     m
 }
 
@@ -327,6 +331,7 @@ fn loading_state_from_frame(m: &proto::MembraneLoadingState) -> Result<LoadingSt
     if [m.built_y.len(), m.built_cos.len(), m.built_sin.len()] != [n; 3]
         || m.pair_i.len() != m.pair_j.len()
         || [m.sum_x.len(), m.sum_y.len(), m.sum_angle.len()] != [m.sum_x.len(); 3]
+        || m.reference_x.len() != m.reference_y.len()
     {
         return Err("the checkpoint's membrane state has arrays of unequal lengths".into());
     }
@@ -349,6 +354,12 @@ fn loading_state_from_frame(m: &proto::MembraneLoadingState) -> Result<LoadingSt
             .map(|k| [m.sum_x[k], m.sum_y[k], m.sum_angle[k]])
             .collect(),
         window: m.window,
+        reference: m
+            .reference_x
+            .iter()
+            .zip(&m.reference_y)
+            .map(|(x, y)| Point::new(*x, *y))
+            .collect(),
     })
 }
 

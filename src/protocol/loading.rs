@@ -74,6 +74,36 @@ impl MembraneAtStageStart {
     }
 }
 
+/// Which shape the deviatoric part of the membrane's load acts on, a scene setting
+/// (`numerics.membrane_reference`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MembraneReference {
+    /// The mean configuration of the last build, fixed until the next: every earlier result.
+    /// Between builds the sample leaves it behind; a held base that creeps keeps creeping
+    /// until a rebuild resets it with a jump (`docs/probe.md`).
+    #[default]
+    Built,
+    /// The membrane's nodes averaged exponentially over [`FOLLOW_PERIODS`] contact periods,
+    /// every step: the shape follows the quasistatic deformation without lag building up and
+    /// without jumps, while a vibration at the contact period moves it by ~2 % of itself.
+    Following,
+}
+
+impl MembraneReference {
+    /// The scene-file name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            MembraneReference::Built => "built",
+            MembraneReference::Following => "following",
+        }
+    }
+}
+
+/// The time constant of [`MembraneReference::Following`], in contact periods (the default
+/// window of the mean configuration: 200 steps at 20 steps per period).
+pub const FOLLOW_PERIODS: Real = 10.0;
+
 /// The membrane under an applied stress Σ = diag(σ3, σ1) (both divided by k_n).
 pub struct MembraneLoading {
     /// Bending threshold θ_th of the refinement (Table I: 0.25π).
@@ -99,6 +129,8 @@ pub struct MembraneLoading {
     built_on: Vec<Isometry>,
     built_vertices: Vec<Point>,
     reference_points: Vec<Point>,
+    /// With [`MembraneReference::Following`], the averaging weight per step 1/τ (τ in steps).
+    follow: Option<Real>,
     /// The candidate neighbour pairs the membrane was last built with (kept for [`state`]).
     ///
     /// [`state`]: MembraneLoading::state
@@ -122,6 +154,9 @@ pub struct LoadingState {
     /// Sums of (x, y, angle) per particle over the window's steps, and how many.
     pub pose_sums: Vec<[Real; 3]>,
     pub window: u32,
+    /// The deviatoric load's reference nodes (they differ from the build's only with
+    /// [`MembraneReference::Following`]).
+    pub reference: Vec<Point>,
 }
 
 impl MembraneLoading {
@@ -145,10 +180,18 @@ impl MembraneLoading {
             built_on: Vec::new(),
             built_vertices: Vec::new(),
             reference_points: Vec::new(),
+            follow: None,
             build_pairs: Vec::new(),
             pose_sums: Vec::new(),
             window: 0,
         }
+    }
+
+    /// The deviatoric load on a reference shape that follows the membrane's nodes with a time
+    /// constant of `tau_steps` steps ([`MembraneReference::Following`]).
+    pub fn following(mut self, tau_steps: Real) -> Self {
+        self.follow = Some(1.0 / tau_steps.max(1.0));
+        self
     }
 
     /// The membrane of the last step, if one was built.
@@ -203,6 +246,7 @@ impl MembraneLoading {
             since_build: self.since_build,
             pose_sums: self.pose_sums.clone(),
             window: self.window,
+            reference: self.reference_points.clone(),
         })
     }
 
@@ -228,6 +272,15 @@ impl MembraneLoading {
         self.since_build = state.since_build;
         self.pose_sums.clone_from(&state.pose_sums);
         self.window = state.window;
+        if state.reference.len() == self.reference_points.len() {
+            self.reference_points.clone_from(&state.reference);
+        } else if !state.reference.is_empty() {
+            return Err(format!(
+                "the membrane state has {} reference nodes for a membrane of {}",
+                state.reference.len(),
+                self.reference_points.len()
+            ));
+        }
         // Where the membrane is now, for what is measured before the next step.
         self.poses.clear();
         self.poses.extend((0..n).map(|k| particles.pose(k)));
@@ -344,6 +397,11 @@ impl Loading for MembraneLoading {
         self.accumulate(p);
         let m = self.membrane.as_ref().expect("built above");
         m.place(&self.poses, &mut self.points);
+        if let Some(a) = self.follow {
+            for (r, c) in self.reference_points.iter_mut().zip(&self.points) {
+                *r += (c - *r) * a;
+            }
+        }
         boundary_loads_split(
             m,
             &self.points,

@@ -13,7 +13,7 @@ use crate::sample::{Sample, SampleError, SampleSummary};
 use crate::scene::{Scene, Stage};
 
 use super::diagnostic::{KineticCheck, diagnostic, kinetic_rate, localization, particle_kinetic};
-use super::loading::{MembraneAtStageStart, MembraneLoading};
+use super::loading::{FOLLOW_PERIODS, MembraneAtStageStart, MembraneLoading, MembraneReference};
 use super::measure::{
     Mobilization, coordination, love_stress, mobilization, unbalanced_force_ratio, void_ratio,
 };
@@ -225,10 +225,16 @@ impl<'s> Run<'s> {
         let reference = (0..particles.len()).map(|k| particles.pose(k)).collect();
         Run {
             engine: Engine::new(particles, scene.engine_config()),
-            loading: MembraneLoading::new(
-                scene.material.theta_th,
-                scene.numerics.membrane_interval,
-            ),
+            loading: {
+                let l =
+                    MembraneLoading::new(scene.material.theta_th, scene.numerics.membrane_interval);
+                match scene.numerics.membrane_reference {
+                    MembraneReference::Built => l,
+                    MembraneReference::Following => {
+                        l.following(FOLLOW_PERIODS * scene.numerics.steps_per_period)
+                    }
+                }
+            },
             scene,
             reference,
             tiling: None,

@@ -252,6 +252,8 @@ impl Synthetic {
                 sum_x: self.around(n, |_| 0.0, 3.0),
                 sum_y: self.around(n, |_| 0.0, 3.0),
                 sum_angle: self.around(n, |_| 0.0, 3e-3),
+                reference_x: self.around(4 * n.isqrt(), |_| 0.0, 5.0),
+                reference_y: self.around(4 * n.isqrt(), |_| 0.0, 5.0),
             }),
         }
     }
