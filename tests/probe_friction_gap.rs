@@ -1,5 +1,8 @@
 //! Where the plastic strain of a small probe goes (issue 15, `docs/probe.md`). On the bundled
-//! probe scene (seed 3, p = 1 MPa, q = 0.5 p) the relaxed, held base state has no contact within
+//! probe scene's stress state (seed 3, p = 1 MPa, q = 0.5 p) driven by the protocol of every
+//! result before 2026-12-17 — linear 1 t0 ramps, the default `[numerics]`: the membrane rebuilt
+//! every 200 steps and at every stage start, its deviatoric load on the shape of the last build —
+//! the relaxed, held base state has no contact within
 //! 10⁻⁴ of the Coulomb cap, so a probe of |dσ| = 10⁻⁴ p (the paper's) slides nothing and its
 //! load–unload cycle is linear: the remaining strain dε^p(θ) is odd in dσ (dε^p(θ + π) =
 //! −dε^p(θ), a residue of the relaxation, not plasticity). A probe of 10⁻² p reaches contacts
@@ -32,6 +35,12 @@ fn plastic(states: &[Vec<polypack::record::proto::ProbeState>], k: usize) -> (Re
 fn small_probes_are_elastic_from_a_relaxed_base_and_larger_ones_plastic() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/probe.toml");
     let mut scene = Scene::from_path(&path).expect("the bundled probe scene");
+    // The earlier protocol (the bundled scene's own resolves the plastic part:
+    // tests/probe_plastic_resolved.rs).
+    scene.numerics = polypack::scene::Numerics::default();
+    for stage in &mut scene.stages {
+        stage.ramp_time = 1.0;
+    }
     let probe = scene.probe.as_mut().expect("a probe");
     // 8 directions 45° apart (the bundled scene has 16): opposite pairs k, k + 4.
     probe.directions = 8;
