@@ -25,6 +25,17 @@
 //!   vertex kept a vibration of 2·10⁻⁵ k_n ℓ0² going for 10 t0; with rebuilds stopped it decayed by
 //!   22 decades in 0.16 t0).
 //!
+//! # Stage starts and the reference shape (`docs/probe.md`, "The stage start")
+//! Two scene settings decide whether the loads ever jump. `membrane_at_stage_start`: under
+//! "rebuild" (the default) every stage starts with a rebuild on its first step's configuration;
+//! under "keep" the membrane carries over, and a stage-end checkpoint stores its
+//! [`LoadingState`] so a restored run meets the same membrane. `membrane_reference`: under
+//! "built" (the default) the deviatoric part acts on the mean configuration of the last build
+//! until the next one; under "following" on the membrane's nodes averaged exponentially over
+//! [`FOLLOW_PERIODS`] contact periods, updated every step. A probe needs both of the second
+//! kind: a jump of the loads rings a relaxed packing and takes its sliding contacts off the
+//! Coulomb cap, and a reference the sample leaves behind makes a held base creep.
+//!
 //! On a window of many contact periods the mean configuration does not vibrate, so neither load
 //! can pump, while both follow the quasistatic deformation, which changes the shape by ~10⁻²
 //! per t0: the default window of 10 contact periods (200 steps at 20 steps per period, 0.008 t0
@@ -59,19 +70,9 @@ pub enum MembraneAtStageStart {
     /// Rebuild at the first step of every stage on that step's configuration
     /// ([`MembraneLoading::invalidate`]): every run before 2026-12-17, and still the default,
     /// because with `Keep` the 20 × 20 sample's axial stage to q = 0.5 p does not relax in
-    /// 10 t0 (`docs/probe.md`, "Still open").
+    /// 10 t0 (`docs/probe.md`, "The stage start").
     #[default]
     Rebuild,
-}
-
-impl MembraneAtStageStart {
-    /// The scene-file name.
-    pub fn name(&self) -> &'static str {
-        match self {
-            MembraneAtStageStart::Keep => "keep",
-            MembraneAtStageStart::Rebuild => "rebuild",
-        }
-    }
 }
 
 /// Which shape the deviatoric part of the membrane's load acts on, a scene setting
@@ -88,16 +89,6 @@ pub enum MembraneReference {
     /// every step: the shape follows the quasistatic deformation without lag building up and
     /// without jumps, while a vibration at the contact period moves it by ~2 % of itself.
     Following,
-}
-
-impl MembraneReference {
-    /// The scene-file name.
-    pub fn name(&self) -> &'static str {
-        match self {
-            MembraneReference::Built => "built",
-            MembraneReference::Following => "following",
-        }
-    }
 }
 
 /// The time constant of [`MembraneReference::Following`], in contact periods (the default
