@@ -38,6 +38,12 @@ pub struct ProbeRow {
     pub h: f64,
     pub noise_ratio: f64,
     pub incomplete: usize,
+    /// The remaining strain's parity verdict ([`PlasticParity`]): "one-sided" (plastic),
+    /// "linear" (a relaxation residue: φ, ψ, h are then NaN, not the plastic law, and stay out of
+    /// the fits of Eqs. (31)–(32)), or "" without a complete pair of opposite directions.
+    ///
+    /// [`PlasticParity`]: crate::analysis::envelope::PlasticParity
+    pub plastic_part: String,
 }
 
 /// One failure search's bracket (MPa).
@@ -141,6 +147,8 @@ pub fn merge(dir: &Path, plan: &Plan) -> Result<StudyReport, StudyError> {
                 let base = a.states.iter().rev().find(|s| s.relaxed);
                 let el = pa.elastic.as_ref();
                 let nan = f64::NAN;
+                let linear = pa.parity.as_ref().is_some_and(|p| p.is_linear());
+                let plastic = pa.plastic.as_ref().filter(|_| !linear);
                 probes.push(ProbeRow {
                     seed,
                     p: pa.p * k_n,
@@ -155,11 +163,17 @@ pub fn merge(dir: &Path, plan: &Plan) -> Result<StudyReport, StudyError> {
                     nu_fourier: el.and_then(|e| e.fourier).map_or(nan, |f| f.nu),
                     alpha_fourier: el.and_then(|e| e.fourier).map_or(nan, |f| f.alpha),
                     ellipse_residual: el.map_or(nan, |e| e.ellipse_residual),
-                    phi: pa.plastic.as_ref().map_or(nan, |p| p.phi.to_degrees()),
-                    psi: pa.plastic.as_ref().map_or(nan, |p| p.psi.to_degrees()),
-                    h: pa.plastic.as_ref().map_or(nan, |p| finite(p.h * k_n)),
+                    phi: plastic.map_or(nan, |p| p.phi.to_degrees()),
+                    psi: plastic.map_or(nan, |p| p.psi.to_degrees()),
+                    h: plastic.map_or(nan, |p| finite(p.h * k_n)),
                     noise_ratio: pa.noise.as_ref().map_or(nan, |n| n.ratio),
                     incomplete: pa.incomplete.len(),
+                    plastic_part: match &pa.parity {
+                        Some(p) if p.is_linear() => "linear",
+                        Some(_) => "one-sided",
+                        None => "",
+                    }
+                    .into(),
                 });
             }
             TaskKind::Failure { seed, .. } => {
@@ -709,12 +723,12 @@ fn write_tables(r: &StudyReport, dir: &Path) -> Result<(), StudyError> {
         std::fs::write(&path, text).map_err(|e| super::io(&path, e))
     };
     let mut probes = String::from(
-        "seed,p_mpa,q_mpa,q_over_p,coordination,damage,E_mpa,nu,alpha,E_fourier_mpa,nu_fourier,alpha_fourier,ellipse_residual,phi_deg,psi_deg,h_mpa,noise_ratio,incomplete\n",
+        "seed,p_mpa,q_mpa,q_over_p,coordination,damage,E_mpa,nu,alpha,E_fourier_mpa,nu_fourier,alpha_fourier,ellipse_residual,phi_deg,psi_deg,h_mpa,noise_ratio,incomplete,plastic_part\n",
     );
     for p in &r.probes {
         let _ = writeln!(
             probes,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             p.seed,
             p.p,
             p.q,
@@ -732,7 +746,8 @@ fn write_tables(r: &StudyReport, dir: &Path) -> Result<(), StudyError> {
             p.psi,
             p.h,
             p.noise_ratio,
-            p.incomplete
+            p.incomplete,
+            p.plastic_part
         );
     }
     put("probes.csv", probes)?;
@@ -810,11 +825,11 @@ pub fn markdown(r: &StudyReport) -> String {
     for why in &r.not_fitted {
         let _ = writeln!(t, "\nnot fitted: {why}");
     }
-    t.push_str("\n## Probes\n\n| seed | p | q | q/p | N | d | E | ν | α | E (Fourier) | ellipse residual | φ | ψ | h | noise / response |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    t.push_str("\n## Probes\n\nφ, ψ, h are left out (NaN) where the remaining strain is a linear residue (the plastic part's parity, `docs/probe.md`): they are not the plastic law there, and the fits of Eqs. (31)–(32) do not use them.\n\n| seed | p | q | q/p | N | d | E | ν | α | E (Fourier) | ellipse residual | φ | ψ | h | noise / response | plastic part |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for p in &r.probes {
         let _ = writeln!(
             t,
-            "| {} | {:.4} | {:.4} | {:.3} | {:.3} | {:.4} | {:.2} | {:.4} | {:.4} | {:.2} | {:.2e} | {:.1} | {:.1} | {:.4e} | {:.2e} |",
+            "| {} | {:.4} | {:.4} | {:.3} | {:.3} | {:.4} | {:.2} | {:.4} | {:.4} | {:.2} | {:.2e} | {:.1} | {:.1} | {:.4e} | {:.2e} | {} |",
             p.seed,
             p.p,
             p.q,
@@ -829,7 +844,8 @@ pub fn markdown(r: &StudyReport) -> String {
             p.phi,
             p.psi,
             p.h,
-            p.noise_ratio
+            p.noise_ratio,
+            p.plastic_part
         );
     }
     t.push_str(
