@@ -116,18 +116,24 @@ pub fn envelope_csv(a: &RecordingAnalysis) -> Option<String> {
     let k = a.k_n_mpa;
     let mut t = String::from(
         "direction,theta_deg,dp_mpa,dq_mpa,d_eps_v,d_eps_gamma,d_eps_p_v,d_eps_p_gamma,\
-         d_eps_e_v,d_eps_e_gamma,loaded,unloaded\n",
+         d_eps_e_v,d_eps_e_gamma,loaded,unloaded,creep_p_v,creep_p_gamma,plastic_v,plastic_gamma\n",
     );
     let nan = nalgebra::Vector2::new(f64::NAN, f64::NAN);
+    // Per direction, the remaining strain's two parts: the creep the noise probe measured (the
+    // same in every direction) and the rest, the response to dσ (Envelope::without_creep).
+    let creep = env
+        .creep()
+        .map_or(nalgebra::Vector2::zeros(), |c| c.d_eps_p);
     for r in env.responses.iter().chain(env.noise.iter()) {
         let (e, p, el) = (
             r.d_eps.unwrap_or(nan),
             r.d_eps_p.unwrap_or(nan),
             r.d_eps_e().unwrap_or(nan),
         );
+        let plastic = p - creep;
         let _ = writeln!(
             t,
-            "{},{},{},{},{},{},{},{},{},{},\"{}\",\"{}\"",
+            "{},{},{},{},{},{},{},{},{},{},\"{}\",\"{}\",{},{},{},{}",
             r.index,
             r.theta.to_degrees(),
             r.d_sigma.x * k,
@@ -139,7 +145,11 @@ pub fn envelope_csv(a: &RecordingAnalysis) -> Option<String> {
             el.x,
             el.y,
             r.loaded.replace('"', "'"),
-            r.unloaded.replace('"', "'")
+            r.unloaded.replace('"', "'"),
+            creep.x,
+            creep.y,
+            plastic.x,
+            plastic.y
         );
     }
     Some(t)
