@@ -173,14 +173,19 @@ fn restored_run_meets_the_same_loads(reference: &str) {
             }
         }
     }
+    /// The checkpoint after stage 1 and the loads of the step after it.
+    fn run_capturing(s: &Scene) -> Capture {
+        let mut run = Run::new(s).expect("a run");
+        let mut cap = Capture {
+            checkpoint: None,
+            first_loads: None,
+            armed: false,
+        };
+        run.run_all(&mut cap).expect("the stages");
+        cap
+    }
     let s = scene_with("keep", reference);
-    let mut run = Run::new(&s).expect("a run");
-    let mut cap = Capture {
-        checkpoint: None,
-        first_loads: None,
-        armed: false,
-    };
-    run.run_all(&mut cap).expect("the stages");
+    let cap = run_capturing(&s);
     let cp = cap.checkpoint.expect("a checkpoint after stage 1");
     assert!(
         cp.membrane_state.is_some(),
@@ -211,14 +216,7 @@ fn restored_run_meets_the_same_loads(reference: &str) {
     }
 
     // Under "rebuild" the checkpoint has no membrane: a restore rebuilds, as the run did.
-    let s = scene_with("rebuild", reference);
-    let mut run = Run::new(&s).expect("a run");
-    let mut cap = Capture {
-        checkpoint: None,
-        first_loads: None,
-        armed: false,
-    };
-    run.run_all(&mut cap).expect("the stages");
+    let cap = run_capturing(&scene_with("rebuild", reference));
     assert!(
         cap.checkpoint
             .expect("a checkpoint")
