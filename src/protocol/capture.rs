@@ -465,9 +465,8 @@ pub fn restore_checkpoint(run: &mut Run<'_>, cp: &proto::Checkpoint) -> Result<u
         Some(m) => {
             let state = loading_state_from_frame(m)?;
             let (_, offsets) = run.engine.world_vertices();
-            let offsets = offsets.to_vec();
             run.loading
-                .restore(&state, &run.engine.particles, &offsets)?;
+                .restore(&state, &run.engine.particles, offsets)?;
         }
         // Written before the membrane state was kept, or under membrane_at_stage_start =
         // "rebuild": a rebuild on the restored configuration, as the checkpointed run did.
