@@ -71,6 +71,10 @@ pub const DEFAULT_STEPS_PER_PERIOD: Real = 20.0;
 ///   2e-15, and the run stopped there before this count existed.
 pub const ENERGY_GROWTH_STEPS: u32 = 4;
 
+/// Candidate pairs per parallel work item of the contact phase (the chunking does not change
+/// the result, only how the work is shared).
+const CONTACT_CHUNK: usize = 256;
+
 /// An estimate of the steps per period λ that keep the stiffest mode resolved, from the
 /// lightest particle's mass m: a particle between two neighbours on opposite faces (stiffness 2
 /// in units of k_n) oscillates at ω = √(2/m)/λ, and the steps per period are (10/3)√(2/m_min),
@@ -251,6 +255,12 @@ pub struct Engine {
     pub particles: Particles,
     integrator: IntegratorState,
     neighbours: NeighbourList,
+    /// The history of each candidate pair of `neighbours` (same index), `None` when the pair was
+    /// not in contact at the last force evaluation. Remapped from `contacts` at every rebuild of
+    /// the list, so that a contact finds its history without a search.
+    history: Vec<Option<ContactHistory>>,
+    /// Each chunk's closed contacts of the last evaluation (buffers kept between steps).
+    chunk_contacts: Vec<Vec<Contact>>,
     contacts: Vec<Contact>,
     vertices: Vec<Point>,
     offsets: Vec<u32>,
@@ -284,6 +294,8 @@ impl Engine {
         Engine {
             integrator: IntegratorState::new(config.integrator, n),
             neighbours: NeighbourList::new(config.skin),
+            history: Vec::new(),
+            chunk_contacts: Vec::new(),
             contacts: Vec::new(),
             vertices: vec![Point::origin(); nv],
             offsets,
@@ -481,7 +493,7 @@ impl Engine {
         self.update_world_vertices();
         self.timings.world_vertices += t.elapsed();
         let t = std::time::Instant::now();
-        self.neighbours.update(
+        let rebuilt = self.neighbours.update(
             &self.vertices,
             &self.offsets,
             &self.particles.position,
@@ -490,46 +502,15 @@ impl Engine {
         );
         self.timings.neighbour_search += t.elapsed();
 
+        if rebuilt {
+            self.remap_history();
+        }
+
         let t = std::time::Instant::now();
-        let p = &self.particles;
-        let params = self.config.contact;
-        let old = &self.contacts;
-        let vertices = &self.vertices;
-        let offsets = &self.offsets;
-        let new_contacts: Vec<Contact> = self
-            .neighbours
-            .pairs()
-            .par_iter()
-            .with_min_len(64)
-            .filter_map(|&(i, j)| {
-                let (iu, ju) = (i as usize, j as usize);
-                let va = &vertices[offsets[iu] as usize..offsets[iu + 1] as usize];
-                let vb = &vertices[offsets[ju] as usize..offsets[ju + 1] as usize];
-                let ov = overlap(va, &p.position[iu], vb, &p.position[ju])?;
-                let v_i = p.velocity[iu] + spin_cross(p.omega[iu], &ov.branch_a);
-                let v_j = p.velocity[ju] + spin_cross(p.omega[ju], &ov.branch_b);
-                let m_eff = reduced_mass(p.inv_mass[iu], p.inv_mass[ju]);
-                let history = if params.has_friction() {
-                    old.binary_search_by_key(&(i, j), |c| (c.i, c.j))
-                        .ok()
-                        .map(|k| &old[k].history)
-                } else {
-                    None
-                };
-                let (force, history) =
-                    contact_force(&ov, &(v_i - v_j), m_eff, &params, history, dt);
-                Some(Contact {
-                    i,
-                    j,
-                    overlap: ov,
-                    force,
-                    history,
-                })
-            })
-            .collect();
-        self.contacts = new_contacts;
+        self.evaluate_contacts(dt);
         self.timings.contacts += t.elapsed();
 
+        let params = self.config.contact;
         let t = std::time::Instant::now();
         self.force.fill(Vector::zeros());
         self.torque.fill(0.0);
@@ -605,6 +586,70 @@ impl Engine {
         self.ledger.elastic_normal_work += elastic_power * dt;
         self.ledger.external_work += external_power * dt;
         Ok(())
+    }
+
+    /// Gives every candidate pair of the freshly rebuilt neighbour list the history of its
+    /// contact at the last evaluation (a merge of the two sorted lists), `None` for the rest.
+    fn remap_history(&mut self) {
+        let pairs = self.neighbours.pairs();
+        self.history.clear();
+        self.history.resize(pairs.len(), None);
+        let mut old = self.contacts.iter().peekable();
+        for (slot, &pair) in self.history.iter_mut().zip(pairs) {
+            while old.next_if(|c| (c.i, c.j) < pair).is_some() {}
+            if let Some(c) = old.next_if(|c| (c.i, c.j) == pair) {
+                *slot = Some(c.history);
+            }
+        }
+    }
+
+    /// The overlaps and contact forces of every candidate pair, in parallel over fixed chunks of
+    /// the pair list; each pair reads and updates its own history slot, and the chunks' contacts
+    /// are joined in pair order, so the result does not depend on the thread count.
+    fn evaluate_contacts(&mut self, dt: Real) {
+        let p = &self.particles;
+        let params = self.config.contact;
+        let friction = params.has_friction();
+        let vertices = &self.vertices;
+        let offsets = &self.offsets;
+        let pairs = self.neighbours.pairs();
+        debug_assert_eq!(pairs.len(), self.history.len());
+        let chunks = pairs.len().div_ceil(CONTACT_CHUNK);
+        self.chunk_contacts.resize_with(chunks, Vec::new);
+        self.chunk_contacts
+            .par_iter_mut()
+            .zip(pairs.par_chunks(CONTACT_CHUNK))
+            .zip(self.history.par_chunks_mut(CONTACT_CHUNK))
+            .for_each(|((out, pairs), history)| {
+                out.clear();
+                for (&(i, j), slot) in pairs.iter().zip(history) {
+                    let (iu, ju) = (i as usize, j as usize);
+                    let va = &vertices[offsets[iu] as usize..offsets[iu + 1] as usize];
+                    let vb = &vertices[offsets[ju] as usize..offsets[ju + 1] as usize];
+                    let Some(ov) = overlap(va, &p.position[iu], vb, &p.position[ju]) else {
+                        *slot = None;
+                        continue;
+                    };
+                    let v_i = p.velocity[iu] + spin_cross(p.omega[iu], &ov.branch_a);
+                    let v_j = p.velocity[ju] + spin_cross(p.omega[ju], &ov.branch_b);
+                    let m_eff = reduced_mass(p.inv_mass[iu], p.inv_mass[ju]);
+                    let old = if friction { slot.as_ref() } else { None };
+                    let (force, history) =
+                        contact_force(&ov, &(v_i - v_j), m_eff, &params, old, dt);
+                    *slot = Some(history);
+                    out.push(Contact {
+                        i,
+                        j,
+                        overlap: ov,
+                        force,
+                        history,
+                    });
+                }
+            });
+        self.contacts.clear();
+        for out in &self.chunk_contacts {
+            self.contacts.extend_from_slice(out);
+        }
     }
 
     fn update_ledger_state(&mut self) {
