@@ -1,7 +1,10 @@
 //! Steps per second and particle-steps per second for dense packings (the Voronoi tiling
 //! compressed by 0.1 %, every neighbour in contact, held by the membrane at σ/k_n = 10⁻³) of
-//! 10 × 10, 32 × 32 and 100 × 100 polygons, with 1 and 2 threads, for each integrator, and where
-//! the time of a step goes.
+//! 10 × 10, 32 × 32, 100 × 100 and 316 × 316 polygons (10² to 10⁵), with 1 and 2 threads, for
+//! each integrator, and where the time of a step goes.
+//!
+//! `STEP_ORDER=morton` or `random` stores the particles in Morton order or shuffled instead of
+//! the sample's order (its lattice cells, row by row): what the memory order is worth.
 //!
 //! Run with `cargo bench --bench step`. Prints a table (criterion is not used: one measurement
 //! per configuration is a few hundred steps of a state that must not drift far from dense).
@@ -20,12 +23,40 @@ fn dense(n: u32) -> Particles {
         seed: 1,
     })
     .expect("a sample");
-    let mut p = Particles::from_sample(&sample);
+    let sampled = Particles::from_sample(&sample);
+    // STEP_ORDER=random|morton stores the particles in another order than the sample's (its
+    // lattice cells row by row), to measure what memory order costs.
+    let mut order: Vec<usize> = (0..sampled.len()).collect();
+    match std::env::var("STEP_ORDER").as_deref() {
+        Ok("random") => {
+            use rand::{SeedableRng, seq::SliceRandom};
+            order.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(7));
+        }
+        Ok("morton") => order.sort_by_key(|&k| morton(&sampled.position[k])),
+        _ => {}
+    }
+    let mut p = Particles::new();
+    for &k in &order {
+        p.push(sampled.shape[k].clone(), sampled.position[k], 0.0);
+    }
     let c = Point::new(n as Real / 2.0, n as Real / 2.0);
     for x in &mut p.position {
         *x = c + (*x - c) * 0.999;
     }
     p
+}
+
+/// The Morton (Z-order) key of a point, on cells of 1/4 ℓ0.
+fn morton(x: &Point) -> u64 {
+    fn spread(v: u32) -> u64 {
+        let mut v = v as u64;
+        v = (v | (v << 16)) & 0x0000_ffff_0000_ffff;
+        v = (v | (v << 8)) & 0x00ff_00ff_00ff_00ff;
+        v = (v | (v << 4)) & 0x0f0f_0f0f_0f0f_0f0f;
+        v = (v | (v << 2)) & 0x3333_3333_3333_3333;
+        (v | (v << 1)) & 0x5555_5555_5555_5555
+    }
+    spread((4.0 * x.x).max(0.0) as u32) | (spread((4.0 * x.y).max(0.0) as u32) << 1)
 }
 
 fn main() {
@@ -38,7 +69,7 @@ fn main() {
         "{:>5} {:>7} {:>7} {:>9} {:>12} {:>16} {:>9} | share of step: vertices, neighbours, contacts, accumulation, membrane, integration",
         "n", "integr", "threads", "contacts", "steps/s", "particle-steps/s", "per core"
     );
-    for side in [10u32, 32, 100] {
+    for side in [10u32, 32, 100, 316] {
         if !filter.is_empty() && !filter.iter().any(|f| f == &side.to_string()) {
             continue;
         }

@@ -75,6 +75,26 @@ pub const ENERGY_GROWTH_STEPS: u32 = 4;
 /// the result, only how the work is shared).
 const CONTACT_CHUNK: usize = 256;
 
+/// The closed contacts of one chunk of the candidate pairs.
+#[derive(Debug, Default)]
+struct ChunkContacts {
+    contacts: Vec<Contact>,
+    /// Whether one of them fails the overlap-area bound (found again, in order, by
+    /// `check_overlaps`).
+    too_large: bool,
+}
+
+/// A contact's force on its second particle and its torques, kept per candidate pair.
+#[derive(Clone, Copy, Debug)]
+struct PairForce {
+    force: Vector,
+    torque_i: Real,
+    torque_j: Real,
+}
+
+/// Particles per parallel work item of the per-particle loops.
+const PARTICLE_CHUNK: usize = 256;
+
 /// An estimate of the steps per period λ that keep the stiffest mode resolved, from the
 /// lightest particle's mass m: a particle between two neighbours on opposite faces (stiffness 2
 /// in units of k_n) oscillates at ω = √(2/m)/λ, and the steps per period are (10/3)√(2/m_min),
@@ -260,7 +280,15 @@ pub struct Engine {
     /// the list, so that a contact finds its history without a search.
     history: Vec<Option<ContactHistory>>,
     /// Each chunk's closed contacts of the last evaluation (buffers kept between steps).
-    chunk_contacts: Vec<Vec<Contact>>,
+    chunk_contacts: Vec<ChunkContacts>,
+    /// Per candidate pair, the force on its second particle and the torques on its first and
+    /// second, `None` when it has no contact: what the per-particle sums read.
+    pair_force: Vec<Option<PairForce>>,
+    /// Per particle (CSR, `incidence[incidence_start[k]..incidence_start[k + 1]]`), the candidate
+    /// pairs it belongs to in increasing pair index, as `2 · pair + (1 if it is the pair's second
+    /// particle)`: the order in which a sum over the sorted contacts meets its forces.
+    incidence_start: Vec<u32>,
+    incidence: Vec<u32>,
     contacts: Vec<Contact>,
     vertices: Vec<Point>,
     offsets: Vec<u32>,
@@ -296,6 +324,9 @@ impl Engine {
             neighbours: NeighbourList::new(config.skin),
             history: Vec::new(),
             chunk_contacts: Vec::new(),
+            pair_force: Vec::new(),
+            incidence_start: Vec::new(),
+            incidence: Vec::new(),
             contacts: Vec::new(),
             vertices: vec![Point::origin(); nv],
             offsets,
@@ -475,15 +506,28 @@ impl Engine {
         Ok(())
     }
 
+    /// The world vertices of every particle, in parallel over blocks of particles.
     fn update_world_vertices(&mut self) {
         let p = &self.particles;
-        for k in 0..p.len() {
-            let pose = p.pose(k);
-            let (a, b) = (self.offsets[k] as usize, self.offsets[k + 1] as usize);
-            for (out, v) in self.vertices[a..b].iter_mut().zip(p.shape[k].vertices()) {
-                *out = pose * v;
-            }
+        let offsets = &self.offsets;
+        let mut blocks = Vec::with_capacity(p.len().div_ceil(PARTICLE_CHUNK));
+        let mut rest = self.vertices.as_mut_slice();
+        for first in (0..p.len()).step_by(PARTICLE_CHUNK) {
+            let last = (first + PARTICLE_CHUNK).min(p.len());
+            let (block, tail) = rest.split_at_mut((offsets[last] - offsets[first]) as usize);
+            blocks.push((first..last, block));
+            rest = tail;
         }
+        blocks.into_par_iter().for_each(|(range, block)| {
+            let base = offsets[range.start] as usize;
+            for k in range {
+                let pose = p.pose(k);
+                let (a, b) = (offsets[k] as usize - base, offsets[k + 1] as usize - base);
+                for (out, v) in block[a..b].iter_mut().zip(p.shape[k].vertices()) {
+                    *out = pose * v;
+                }
+            }
+        });
     }
 
     /// Forces at the current (predicted) state; `dt` is the time since the previous evaluation
@@ -512,19 +556,13 @@ impl Engine {
 
         let params = self.config.contact;
         let t = std::time::Instant::now();
-        self.force.fill(Vector::zeros());
-        self.torque.fill(0.0);
+        self.gather_contact_forces();
         let mut elastic_n = 0.0;
         let mut elastic_t = 0.0;
         let mut viscous = 0.0;
         let mut sliding = 0.0;
         let mut elastic_power = 0.0;
         for c in &self.contacts {
-            let (i, j) = (c.i as usize, c.j as usize);
-            self.force[i] -= c.force.force;
-            self.force[j] += c.force.force;
-            self.torque[i] += c.force.torque_i;
-            self.torque[j] += c.force.torque_j;
             elastic_n += 0.5 * c.force.fn_elastic * c.force.fn_elastic;
             elastic_t += c.force.elastic_energy - 0.5 * c.force.fn_elastic * c.force.fn_elastic;
             viscous += c.force.viscous_power;
@@ -601,6 +639,68 @@ impl Engine {
                 *slot = Some(c.history);
             }
         }
+        self.pair_force.clear();
+        self.pair_force.resize(pairs.len(), None);
+
+        let n = self.particles.len();
+        assert!(
+            pairs.len() < (1 << 31),
+            "{} candidate pairs: more than the contact phase indexes",
+            pairs.len()
+        );
+        self.incidence_start.clear();
+        self.incidence_start.resize(n + 1, 0);
+        for &(i, j) in pairs {
+            self.incidence_start[i as usize + 1] += 1;
+            self.incidence_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.incidence_start[k + 1] += self.incidence_start[k];
+        }
+        self.incidence.clear();
+        self.incidence.resize(2 * pairs.len(), 0);
+        let mut next: Vec<u32> = self.incidence_start[..n].to_vec();
+        for (index, &(i, j)) in pairs.iter().enumerate() {
+            let e = 2 * index as u32;
+            self.incidence[next[i as usize] as usize] = e;
+            next[i as usize] += 1;
+            self.incidence[next[j as usize] as usize] = e + 1;
+            next[j as usize] += 1;
+        }
+    }
+
+    /// The net contact force and torque on every particle, in parallel over particles. Each
+    /// particle adds its contacts' forces in increasing pair order, the order of a serial sum
+    /// over the sorted contacts, so the result is the same to the last bit for any thread
+    /// count (and the same as that serial sum).
+    fn gather_contact_forces(&mut self) {
+        let pair_force = &self.pair_force;
+        let incidence = &self.incidence;
+        let incidence_start = &self.incidence_start;
+        self.force
+            .par_iter_mut()
+            .zip(self.torque.par_iter_mut())
+            .enumerate()
+            .with_min_len(PARTICLE_CHUNK)
+            .for_each(|(k, (force, torque))| {
+                let mut f = Vector::zeros();
+                let mut t = 0.0;
+                let range = incidence_start[k] as usize..incidence_start[k + 1] as usize;
+                for &e in &incidence[range] {
+                    let Some(c) = &pair_force[(e >> 1) as usize] else {
+                        continue;
+                    };
+                    if e & 1 == 0 {
+                        f -= c.force;
+                        t += c.torque_i;
+                    } else {
+                        f += c.force;
+                        t += c.torque_j;
+                    }
+                }
+                *force = f;
+                *torque = t;
+            });
     }
 
     /// The overlaps and contact forces of every candidate pair, in parallel over fixed chunks of
@@ -615,19 +715,24 @@ impl Engine {
         let pairs = self.neighbours.pairs();
         debug_assert_eq!(pairs.len(), self.history.len());
         let chunks = pairs.len().div_ceil(CONTACT_CHUNK);
-        self.chunk_contacts.resize_with(chunks, Vec::new);
+        self.chunk_contacts
+            .resize_with(chunks, ChunkContacts::default);
+        let limit = self.config.max_overlap_fraction;
         self.chunk_contacts
             .par_iter_mut()
             .zip(pairs.par_chunks(CONTACT_CHUNK))
             .zip(self.history.par_chunks_mut(CONTACT_CHUNK))
-            .for_each(|((out, pairs), history)| {
-                out.clear();
-                for (&(i, j), slot) in pairs.iter().zip(history) {
+            .zip(self.pair_force.par_chunks_mut(CONTACT_CHUNK))
+            .for_each(|(((out, pairs), history), forces)| {
+                out.contacts.clear();
+                out.too_large = false;
+                for ((&(i, j), slot), pair_force) in pairs.iter().zip(history).zip(forces) {
                     let (iu, ju) = (i as usize, j as usize);
                     let va = &vertices[offsets[iu] as usize..offsets[iu + 1] as usize];
                     let vb = &vertices[offsets[ju] as usize..offsets[ju + 1] as usize];
                     let Some(ov) = overlap(va, &p.position[iu], vb, &p.position[ju]) else {
                         *slot = None;
+                        *pair_force = None;
                         continue;
                     };
                     let v_i = p.velocity[iu] + spin_cross(p.omega[iu], &ov.branch_a);
@@ -637,7 +742,14 @@ impl Engine {
                     let (force, history) =
                         contact_force(&ov, &(v_i - v_j), m_eff, &params, old, dt);
                     *slot = Some(history);
-                    out.push(Contact {
+                    *pair_force = Some(PairForce {
+                        force: force.force,
+                        torque_i: force.torque_i,
+                        torque_j: force.torque_j,
+                    });
+                    let smaller = p.mass[iu].min(p.mass[ju]);
+                    out.too_large |= !(ov.area / smaller <= limit);
+                    out.contacts.push(Contact {
                         i,
                         j,
                         overlap: ov,
@@ -648,7 +760,7 @@ impl Engine {
             });
         self.contacts.clear();
         for out in &self.chunk_contacts {
-            self.contacts.extend_from_slice(out);
+            self.contacts.extend_from_slice(&out.contacts);
         }
     }
 
@@ -681,6 +793,9 @@ impl Engine {
     }
 
     fn check_overlaps(&self) -> Result<(), DynamicsError> {
+        if !self.chunk_contacts.iter().any(|c| c.too_large) {
+            return Ok(());
+        }
         let limit = self.config.max_overlap_fraction;
         for c in &self.contacts {
             let (i, j) = (c.i as usize, c.j as usize);
