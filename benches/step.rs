@@ -3,8 +3,10 @@
 //! 10 × 10, 32 × 32, 100 × 100 and 316 × 316 polygons (10² to 10⁵), with 1 and 2 threads, for
 //! each integrator, and where the time of a step goes.
 //!
-//! `STEP_ORDER=morton` or `random` stores the particles in Morton order or shuffled instead of
-//! the sample's order (its lattice cells, row by row): what the memory order is worth.
+//! The membrane is rebuilt every 200 steps, the scenes' default (`STEP_MEMBRANE_INTERVAL=n` sets
+//! another interval). `STEP_ORDER=morton` or `random` stores the particles in Morton order or
+//! shuffled instead of the sample's order (its lattice cells, row by row): what the memory order
+//! is worth.
 //!
 //! Run with `cargo bench --bench step`. Prints a table (criterion is not used: one measurement
 //! per configuration is a few hundred steps of a state that must not drift far from dense).
@@ -65,6 +67,12 @@ fn main() {
         .skip(1)
         .filter(|a| !a.starts_with("--"))
         .collect();
+    // The scenes' default `numerics.membrane_interval`; before 2026-12-17 the bench rebuilt the
+    // membrane every 10 steps (`STEP_MEMBRANE_INTERVAL=10` gives that).
+    let membrane_interval: u32 = std::env::var("STEP_MEMBRANE_INTERVAL")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(200);
     println!(
         "{:>5} {:>7} {:>7} {:>9} {:>12} {:>16} {:>9} | share of step: vertices, neighbours, contacts, accumulation, membrane, integration",
         "n", "integr", "threads", "contacts", "steps/s", "particle-steps/s", "per core"
@@ -85,7 +93,8 @@ fn main() {
                         ..EngineConfig::default()
                     };
                     let mut e = Engine::new(dense(side), config);
-                    let mut membrane = MembraneLoading::new(0.25 * std::f64::consts::PI, 10);
+                    let mut membrane =
+                        MembraneLoading::new(0.25 * std::f64::consts::PI, membrane_interval);
                     membrane.s1 = 1e-3;
                     membrane.s3 = 1e-3;
                     e.run(5, &mut membrane).expect("warm-up");
