@@ -2,9 +2,10 @@
 //! compressed and stepped under the membrane, and the invariants that a parallel contact phase
 //! or force sum would break at scale hold.
 //!
-//! It is not relaxed here: from the tiling, the isotropic ramp to 0.5 MPa over 0.1 t0 (2500 steps)
-//! rings the whole sample, and after 5500 steps (0.22 t0) its kinetic energy was still 5 % of the
-//! elastic one, falling by about 2.5× per 500 steps (docs/performance.md). Relaxing it to the
+//! It is not relaxed here. From the tiling, `polypack run` of an isotropic stage to 0.5 MPa with
+//! a 0.1 t0 ramp (2500 steps) rings the whole sample in its breathing mode: 4800 steps after the
+//! ramp (t = 0.29 t0) the Love stress was 1.44 times the applied one, after a peak of 1.55 at
+//! 0.26 t0, and the kinetic energy 6.5 % of the elastic one (docs/performance.md). Relaxing it to the
 //! runner's tolerance takes far more steps than CI has time for at today's speed.
 
 use polypack::dynamics::{Engine, EngineConfig, Particles};
