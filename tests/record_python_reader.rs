@@ -109,6 +109,7 @@ fn synthetic(
 }
 
 #[test]
+#[ignore = "needs Python with mcap==1.6.0 and mcap-protobuf-support==0.6.0; .ci/run runs it"]
 fn python_mcap_decodes_every_topic() {
     let Some(python) = python() else { return };
     let dir = tempfile::tempdir().expect("temp dir");
@@ -128,6 +129,7 @@ fn python_mcap_decodes_every_topic() {
 }
 
 #[test]
+#[ignore = "needs Python with mcap==1.6.0 and mcap-protobuf-support==0.6.0; .ci/run runs it"]
 fn every_compression_setting_decodes_in_python() {
     let Some(python) = python() else { return };
     let dir = tempfile::tempdir().expect("temp dir");
@@ -212,6 +214,7 @@ fn python_counts(stdout: &str) -> BTreeMap<String, u64> {
 }
 
 #[test]
+#[ignore = "needs Python with mcap==1.6.0 and mcap-protobuf-support==0.6.0; .ci/run runs it"]
 fn a_run_killed_mid_chunk_reads_back_in_python_and_info() {
     let dir = tempfile::tempdir().expect("temp dir");
     let scene = dir.path().join("killed.toml");

@@ -83,6 +83,7 @@ fn synthetic(dir: &Path, compression: Compression) -> (PathBuf, Logged) {
 }
 
 #[test]
+#[ignore = "needs Node.js and `npm ci --prefix tools/ts-reader`; .ci/run runs it"]
 fn the_typescript_reader_decodes_every_topic_with_every_compression() {
     let Some(node) = node() else { return };
     let dir = tempfile::tempdir().expect("temp dir");

@@ -208,6 +208,7 @@ fn logs(dir: &Path) -> String {
 }
 
 #[test]
+#[ignore = "needs a Slurm cluster (.ci/slurm-up.sh); .ci/run runs it"]
 fn a_study_submitted_as_a_slurm_job_array_reports_as_the_local_runner() {
     if let Some(why) = slurm_unavailable() {
         let required =

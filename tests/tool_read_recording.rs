@@ -225,6 +225,7 @@ fn check(py: &Json, want: &Expected) {
 }
 
 #[test]
+#[ignore = "needs Python with mcap==1.6.0, mcap-protobuf-support==0.6.0 and numpy; .ci/run runs it"]
 fn python_example_reads_the_golden_recording() {
     let Some(python) = python() else { return };
     let path = golden();
@@ -247,6 +248,7 @@ fn python_example_reads_the_golden_recording() {
 }
 
 #[test]
+#[ignore = "needs Python with mcap==1.6.0, mcap-protobuf-support==0.6.0 and numpy; .ci/run runs it"]
 fn python_example_reads_a_truncated_recording_up_to_the_cut() {
     let Some(python) = python() else { return };
     let bytes = std::fs::read(golden()).expect("read the golden recording");
@@ -274,6 +276,7 @@ fn python_example_reads_a_truncated_recording_up_to_the_cut() {
 }
 
 #[test]
+#[ignore = "needs Python with mcap==1.6.0, mcap-protobuf-support==0.6.0 and numpy; .ci/run runs it"]
 fn python_example_reports_the_gaps() {
     use polypack::record::synthetic::{Synthetic, write_run};
     use polypack::record::{Recorder, RecordingInfo, WriterOptions};

@@ -198,6 +198,7 @@ fn check_rows(got: &BTreeMap<String, u64>, want: &BTreeMap<String, u64>, what: &
 }
 
 #[test]
+#[ignore = "needs the Rerun viewer (rerun-sdk==0.36.3, POLYPACK_RERUN); .ci/run runs it"]
 fn golden_recordings_convert_to_files_the_viewer_verifies() {
     let Some(rerun) = rerun() else { return };
     let dir = tempfile::tempdir().expect("temp dir");
@@ -222,6 +223,7 @@ fn golden_recordings_convert_to_files_the_viewer_verifies() {
 }
 
 #[test]
+#[ignore = "needs the Rerun viewer (rerun-sdk==0.36.3, POLYPACK_RERUN); .ci/run runs it"]
 fn the_timelines_are_step_and_sim_time() {
     let Some(rerun) = rerun() else { return };
     let dir = tempfile::tempdir().expect("temp dir");
@@ -240,6 +242,7 @@ fn the_timelines_are_step_and_sim_time() {
 }
 
 #[test]
+#[ignore = "needs the Rerun viewer (rerun-sdk==0.36.3, POLYPACK_RERUN); .ci/run runs it"]
 fn a_truncated_recording_converts_up_to_its_last_complete_chunk_with_a_warning() {
     let Some(rerun) = rerun() else { return };
     let dir = tempfile::tempdir().expect("temp dir");
@@ -279,6 +282,7 @@ fn a_truncated_recording_converts_up_to_its_last_complete_chunk_with_a_warning()
 }
 
 #[test]
+#[ignore = "needs the Rerun viewer (rerun-sdk==0.36.3, POLYPACK_RERUN); .ci/run runs it"]
 fn decimation_and_time_range_thin_the_file() {
     let Some(rerun) = rerun() else { return };
     let dir = tempfile::tempdir().expect("temp dir");
@@ -380,6 +384,7 @@ impl Drop for Server {
 }
 
 #[test]
+#[ignore = "needs the Rerun viewer (rerun-sdk==0.36.3, POLYPACK_RERUN); .ci/run runs it"]
 fn without_save_the_recording_streams_to_the_viewer() {
     use std::net::TcpStream;
     use std::time::{Duration, Instant};
