@@ -110,7 +110,8 @@
 //!   `0 < max_overlap_fraction ≤ 1`, `membrane_interval ≥ 1`; relaxation tolerances, `max_time`
 //!   and `strain_cap` > 0, `check_interval ≥ 1`.
 //! - `stages`: at least one; names non-empty and unique; stresses stored as σ/k_n, finite and
-//!   ≥ 0 (the membrane cannot pull), and ≤ 0.01 unless `material.allow_large_overlap`; loading
+//!   ≥ 0 (the membrane cannot pull), 0 or ≥ [`MIN_STRESS_OVER_K_N`] (10⁻⁷), and ≤ 0.01 unless
+//!   `material.allow_large_overlap`; loading
 //!   stages have `ramp_time > 0`. A `relax` stage has no ramp: its `ramp_time` is 0 and its
 //!   `relax` is true.
 
@@ -133,6 +134,15 @@ use crate::sample::{MAX_CELLS, SampleSpec};
 /// `material.allow_large_overlap = true`: "the stress is chosen in such a way that it does not
 /// exceed 1 % of this value" (Sec. II C).
 pub const MAX_STRESS_OVER_K_N: Real = 0.01;
+
+/// Smallest non-zero stress a scene may apply, as a fraction of k_n. The model in these units is
+/// scale-invariant (overlaps ∝ σ/k_n, relaxation in the same steps) only while the overlaps stay
+/// far above the round-off of the coordinates. Measured on the 10 × 10 sample of seed 3, an
+/// isotropic stage to 0.5 MPa (scenes/README.md): at σ/k_n = 10⁻⁶ and 10⁻⁷ it relaxes in the
+/// 25 100 steps of σ/k_n = 3.1·10⁻³ with the same Love stress and strains scaled to 0.3 %; at 10⁻⁸
+/// the strains are off by 2–5 %; at 3·10⁻⁹ and below it does not relax in 3 t0, and from 10⁻¹⁰ on
+/// it fails. (With k_n = 10³⁰⁸ the stresses are subnormal numbers and a stage crawls for hours.)
+pub const MIN_STRESS_OVER_K_N: Real = 1e-7;
 
 /// A validated scene. Its invariants are listed in the [module documentation](self).
 #[derive(Clone, Debug, PartialEq)]
@@ -1391,7 +1401,13 @@ impl Checker {
 /// Shortest representation that reads back to the same f64 (`inf`, `-inf`, `NaN` as Rust spells
 /// them).
 fn format_real(value: f64) -> String {
-    format!("{value}")
+    // Rust's shortest round-trip form; in exponent form outside [1e-9, 1e16), where the plain
+    // one prints hundreds of digits (1e308 MPa).
+    if value == 0.0 || !value.is_finite() || (1e-9..1e16).contains(&value.abs()) {
+        format!("{value}")
+    } else {
+        format!("{value:e}")
+    }
 }
 
 /// A percentage with one decimal, or more when one decimal would round it onto the 1 % limit.
@@ -1879,6 +1895,23 @@ fn check_stress(
             ),
             format!(
                 "≤ {limit_percent} % of k_n (Sec. II C), or set material.allow_large_overlap = true"
+            ),
+        );
+    } else if let Some(k_n) = k_n
+        && mpa > 0.0
+        && !(over_k_n >= MIN_STRESS_OVER_K_N)
+    {
+        check.push(
+            key,
+            format!(
+                "{} MPa is {over_k_n:.1e} of k_n = {} MPa",
+                format_real(mpa),
+                format_real(k_n)
+            ),
+            format!(
+                "0, or σ ≥ {MIN_STRESS_OVER_K_N:.0e} k_n = {} MPa (smaller overlaps drown in \
+                 round-off and a stage never relaxes; scenes/README.md)",
+                format_real(MIN_STRESS_OVER_K_N * k_n)
             ),
         );
     }

@@ -329,6 +329,34 @@ fn stress_of_one_percent_of_k_n_is_accepted_and_above_needs_the_flag() {
     assert_eq!(allowed.stage_targets()[1], (3.2 / 160.0, 1.0 / 160.0));
 }
 
+#[test]
+fn stresses_too_small_against_k_n_are_refused_with_the_allowed_range() {
+    // k_n = 1e308 MPa: 0.5 MPa is 5e-309 of it, a subnormal number; the run used to crawl on
+    // for hours without a word.
+    let found =
+        problems("[material]\nk_n = 1e308\n[[stages]]\nkind = \"isotropic\"\npressure = 0.5\n");
+    assert_eq!(found.len(), 1, "{found:?}");
+    let text = found[0].to_string();
+    assert!(
+        text.starts_with("stages[0].pressure = 0.5 MPa is 5.0e-309 of k_n = 1e308 MPa: allowed 0, or σ ≥ 1e-7 k_n"),
+        "{text}"
+    );
+    // The bound itself is accepted, just below it is not, and a zero stress always is.
+    let at = parse("[material]\nk_n = 5e6\n[[stages]]\nkind = \"isotropic\"\npressure = 0.5\n")
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(at.stage_targets(), vec![(1e-7, 1e-7)]);
+    let below =
+        problems("[material]\nk_n = 5.1e6\n[[stages]]\nkind = \"isotropic\"\npressure = 0.5\n");
+    assert_eq!(below.len(), 1, "{below:?}");
+    assert!(
+        below[0].to_string().contains("σ ≥ 1e-7 k_n = 0.51 MPa"),
+        "{}",
+        below[0]
+    );
+    parse("[material]\nk_n = 1e308\n[[stages]]\nkind = \"stress\"\nsigma1 = 0.0\nsigma3 = 0.0\n")
+        .unwrap_or_else(|e| panic!("{e}"));
+}
+
 // ---------------------------------------------------------------------------------------------
 // Bad scenes
 
@@ -884,6 +912,10 @@ fn assert_invariants(scene: &Scene) {
         for s in [sigma1, sigma3] {
             assert!(s.is_finite() && s >= 0.0);
             assert!(m.allow_large_overlap || s <= 0.01);
+            assert!(
+                s == 0.0 || s >= polypack::scene::MIN_STRESS_OVER_K_N,
+                "σ/k_n = {s}"
+            );
         }
     }
     for stage in &scene.stages {
