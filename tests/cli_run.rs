@@ -67,11 +67,20 @@ fn bad_scenes_are_refused_with_the_key_named() {
             "[[stages]]\nkind = \"axial\"\nsigma1 = 2.0\n".to_string(),
             &["stages[0].sigma1", "1 %"],
         ),
+        (
+            "stress too small against k_n (it used to run silently for ever)",
+            format!("[material]\nk_n = 1e308\n{STAGE}"),
+            &["stages[0].pressure", "1e-7 k_n"],
+        ),
         ("no stages", "[sample]\nnx = 4\n".to_string(), &["stages"]),
         ("empty file", String::new(), &["empty"]),
     ];
     for (what, text, needles) in &cases {
-        let path = dir.path().join(format!("{}.toml", what.replace(' ', "_")));
+        let file: String = what
+            .chars()
+            .map(|c| if c.is_alphanumeric() { c } else { '_' })
+            .collect();
+        let path = dir.path().join(format!("{file}.toml"));
         std::fs::write(&path, text).unwrap();
         let (ok, _, err) = polypack(&["--quiet", "run", path.to_str().unwrap()]);
         assert!(!ok, "{what}: accepted");
@@ -117,4 +126,58 @@ fn a_small_scene_runs_and_writes_its_results() {
     }
     let csv = std::fs::read_to_string(out.join("stages.csv")).unwrap();
     assert_eq!(csv.lines().count(), 2, "{csv}");
+}
+
+/// In a log (stderr not a terminal, as here: the test captures it) the spinner draws nothing, so
+/// `run` prints a plain progress line at a steady interval: time, stage, step, steps/s.
+#[test]
+fn a_run_logging_to_a_file_prints_progress_lines_at_a_steady_interval() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("iso.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "[sample]\nnx = 6\nny = 6\n{STAGE}[output]\npath = \"{}\"\n",
+            dir.path().join("out").display()
+        ),
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_polypack"))
+        .args(["run", scene.to_str().unwrap()])
+        .env("POLYPACK_PROGRESS_INTERVAL", "0.1")
+        .output()
+        .expect("the binary runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let lines: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with('[') && l.contains("] stage 1/1 stage 0: isotropic ("))
+        .collect();
+    assert!(
+        lines.len() >= 3,
+        "progress lines: {lines:?}\nstderr:\n{err}"
+    );
+    let mut last_step = 0;
+    for line in &lines {
+        assert!(
+            line.contains(" t0, step ") && line.ends_with(" steps/s"),
+            "{line}"
+        );
+        let step: u64 = line
+            .split(", step ")
+            .nth(1)
+            .and_then(|r| r.split(',').next())
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| panic!("no step in {line}"));
+        assert!(step >= last_step, "steps go backwards: {lines:?}");
+        last_step = step;
+    }
+    // --quiet prints none.
+    let quiet = Command::new(env!("CARGO_BIN_EXE_polypack"))
+        .args(["--quiet", "run", scene.to_str().unwrap()])
+        .env("POLYPACK_PROGRESS_INTERVAL", "0.1")
+        .output()
+        .expect("the binary runs");
+    let err = String::from_utf8_lossy(&quiet.stderr);
+    assert!(!err.contains("] stage 1/1"), "{err}");
 }

@@ -12,14 +12,19 @@ use polypack::tradeoff::calibrate::{
     self, Attempt, CalibrateObserver, Calibration, Options, with_settings,
 };
 
+use super::heartbeat::Heartbeat;
 use crate::cli::CalibrateArgs;
 
 struct Lines {
     quiet: bool,
+    heartbeat: Heartbeat,
 }
 
 impl CalibrateObserver for Lines {
     fn start(&mut self, lambda: Real, steps: Real) {
+        self.heartbeat.set(format!(
+            "calibrate: running λ = {lambda:e}, steps_per_period = {steps}"
+        ));
         if !self.quiet {
             eprintln!("run λ = {lambda:e}, steps_per_period = {steps}");
         }
@@ -76,7 +81,14 @@ pub fn run(args: &CalibrateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         start_factor: args.start_factor,
         max_halvings: args.max_halvings,
     };
-    let c = calibrate::calibrate(&scene, options, &mut Lines { quiet })?;
+    let c = calibrate::calibrate(
+        &scene,
+        options,
+        &mut Lines {
+            quiet,
+            heartbeat: Heartbeat::start(quiet),
+        },
+    )?;
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let origin = args.scene.display().to_string();
     let fragment = out.join("calibrated.toml");

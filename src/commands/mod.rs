@@ -7,6 +7,7 @@ use crate::cli::{Cli, Command};
 mod analyze;
 mod calibrate;
 mod failure;
+mod heartbeat;
 mod info;
 mod probe;
 mod run;

@@ -16,15 +16,28 @@ use polypack::protocol::{Observer, Progress, Run, RunSummary, StageOutcome, Stag
 use polypack::record::{Recording, proto, topic};
 use polypack::scene::Scene;
 
+use super::heartbeat::Heartbeat;
 use crate::cli::RunArgs;
 
-/// The command line's observer: progress on stderr.
-struct Display {
+/// The command line's observer: progress on stderr (a spinner on a terminal, plain lines at a
+/// steady interval in a log).
+struct Display<'h> {
     bar: Option<ProgressBar>,
+    heartbeat: &'h Heartbeat,
 }
 
-impl Observer for Display {
+impl Observer for Display<'_> {
     fn progress(&mut self, p: &Progress<'_>) {
+        self.heartbeat.set(format!(
+            "stage {}/{} {} ({}): t = {:.4} t0, step {}, {:.0} steps/s",
+            p.index + 1,
+            p.stages,
+            p.stage.name,
+            p.phase,
+            p.time,
+            p.steps,
+            p.steps_per_second
+        ));
         if let Some(bar) = &self.bar {
             bar.set_message(format!(
                 "stage {}/{} {} ({}): t = {:.4} t0, {:.0} steps/s, E_kin = {:.3e}, σ1/k_n = {:.3e}, σ3/k_n = {:.3e}",
@@ -106,13 +119,18 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         metadata.insert("resumed_at_time".into(), format!("{}", r.checkpoint.time));
     }
     let bar = spinner(quiet, "{spinner} [{elapsed_precise}] {msg}");
-    let mut display = Display { bar: bar.clone() };
+    let heartbeat = Heartbeat::start(quiet);
+    let mut display = Display {
+        bar: bar.clone(),
+        heartbeat: &heartbeat,
+    };
     let directions_done = AtomicUsize::new(0);
     let directions = scene
         .probe
         .map_or(0, |p| p.directions as usize + usize::from(p.noise));
     let on_direction = |_: &Direction| {
         let k = directions_done.fetch_add(1, Ordering::Relaxed) + 1;
+        heartbeat.set(format!("probe: {k}/{directions} directions done"));
         if let Some(bar) = &bar {
             bar.set_message(format!("probe: {k}/{directions} directions done"));
         }

@@ -10,6 +10,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use polypack::scene::Scene;
 use polypack::study::{self, Plan, StudyError, TaskRun, report, slurm};
 
+use super::heartbeat::Heartbeat;
 use crate::cli::{StudyCommand, StudyRunArgs, StudySlurmArgs};
 
 fn study_dir(args: &StudyRunArgs, scene: &Scene) -> PathBuf {
@@ -142,7 +143,23 @@ pub fn run(cmd: StudyCommand, quiet: bool) -> anyhow::Result<ExitCode> {
                 bar
             });
             let started = Instant::now();
+            let heartbeat = Heartbeat::start(quiet);
+            let finished = std::sync::atomic::AtomicUsize::new(plan.tasks.len() - todo);
+            heartbeat.set(format!(
+                "study: {}/{} tasks done",
+                plan.tasks.len() - todo,
+                plan.tasks.len()
+            ));
             let done = |_: usize, _: usize, t: &study::Task, r: &Result<TaskRun, StudyError>| {
+                if !matches!(r, Ok(TaskRun::AlreadyDone)) {
+                    let k = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    heartbeat.set(format!(
+                        "study: {k}/{} tasks done (last: {}, {:.0} s since the start)",
+                        plan.tasks.len(),
+                        t.name,
+                        started.elapsed().as_secs_f64()
+                    ));
+                }
                 if let Some(bar) = &bar {
                     bar.inc(1);
                     match r {

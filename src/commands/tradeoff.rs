@@ -9,16 +9,20 @@ use anyhow::Context;
 use polypack::scene::Scene;
 use polypack::tradeoff::{self, Knob, TradeoffObserver, Trial, report};
 
+use super::heartbeat::Heartbeat;
 use crate::cli::TradeoffArgs;
 
 /// One line per run on stderr: what runs, then what it cost and whether it completed.
 struct Lines {
     quiet: bool,
     started: Instant,
+    heartbeat: Heartbeat,
 }
 
 impl TradeoffObserver for Lines {
     fn start(&mut self, index: usize, total: usize, what: &str) {
+        self.heartbeat
+            .set(format!("[{}/{total}] {what}: running", index + 1));
         if !self.quiet {
             eprintln!(
                 "[{}/{total}] {what}: running ({:.0} s so far)",
@@ -77,6 +81,7 @@ pub fn run(args: &TradeoffArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     let mut lines = Lines {
         quiet,
         started: Instant::now(),
+        heartbeat: Heartbeat::start(quiet),
     };
     let table = tradeoff::run(&scene, &knobs, &mut lines)?;
     let written = report::write(&table, scene.material.k_n_mpa, &out)

@@ -114,6 +114,8 @@ pub struct Progress<'a> {
     pub stages: usize,
     pub phase: &'static str,
     pub time: Real,
+    /// Steps since the run began.
+    pub steps: u64,
     pub steps_per_second: Real,
     pub kinetic: Real,
     pub applied: (Real, Real),
@@ -474,6 +476,7 @@ impl<'s> Run<'s> {
                         stages: self.scene.stages.len(),
                         phase: if ramping { "loading" } else { "relaxing" },
                         time: m.time,
+                        steps: self.engine.step_count(),
                         steps_per_second: steps as Real / last_report.elapsed().as_secs_f64(),
                         kinetic: m.ledger.kinetic(),
                         applied: m.applied,
