@@ -137,7 +137,7 @@ fn a_run_logging_to_a_file_prints_progress_lines_at_a_steady_interval() {
     std::fs::write(
         &scene,
         format!(
-            "[sample]\nnx = 6\nny = 6\n{STAGE}[output]\npath = \"{}\"\n",
+            "{STAGE}[output]\npath = \"{}\"\n",
             dir.path().join("out").display()
         ),
     )
