@@ -7,6 +7,10 @@
 use std::fmt;
 use std::str::FromStr;
 
+use std::ops::{Add, AddAssign, Mul, Sub};
+
+use rayon::prelude::*;
+
 use crate::math::{Real, Vector};
 
 use super::particles::Particles;
@@ -118,7 +122,6 @@ impl IntegratorState {
 
     /// Moves `p` to the state at which the forces of the step are evaluated.
     pub fn predict(&mut self, p: &mut Particles, dt: Real) {
-        let n = p.len();
         match self {
             IntegratorState::Gear5 {
                 lin,
@@ -132,40 +135,20 @@ impl IntegratorState {
                     dt.powi(4) / 24.0,
                     dt.powi(5) / 120.0,
                 );
-                for k in 0..n {
-                    let [a, b, c, d] = [lin[0][k], lin[1][k], lin[2][k], lin[3][k]];
-                    p.position[k] += p.velocity[k] * dt + a * h2 + b * h3 + c * h4 + d * h5;
-                    p.velocity[k] += a * dt + b * h2 + c * h3 + d * h4;
-                    lin[0][k] = a + b * dt + c * h2 + d * h3;
-                    lin[1][k] = b + c * dt + d * h2;
-                    lin[2][k] = c + d * dt;
-                    lin_pred[k] = lin[0][k];
-                    let [a, b, c, d] = [ang[0][k], ang[1][k], ang[2][k], ang[3][k]];
-                    p.angle[k] += p.omega[k] * dt + a * h2 + b * h3 + c * h4 + d * h5;
-                    p.omega[k] += a * dt + b * h2 + c * h3 + d * h4;
-                    ang[0][k] = a + b * dt + c * h2 + d * h3;
-                    ang[1][k] = b + c * dt + d * h2;
-                    ang[2][k] = c + d * dt;
-                    ang_pred[k] = ang[0][k];
-                }
+                let h = [h2, h3, h4, h5];
+                gear_predict(&mut p.position, &mut p.velocity, lin, lin_pred, dt, h);
+                gear_predict(&mut p.angle, &mut p.omega, ang, ang_pred, dt, h);
             }
             IntegratorState::Verlet { lin, ang, v0, w0 } => {
                 let h2 = dt * dt / 2.0;
-                for k in 0..n {
-                    v0[k] = p.velocity[k];
-                    w0[k] = p.omega[k];
-                    p.position[k] += p.velocity[k] * dt + lin[k] * h2;
-                    p.angle[k] += p.omega[k] * dt + ang[k] * h2;
-                    p.velocity[k] += lin[k] * dt;
-                    p.omega[k] += ang[k] * dt;
-                }
+                verlet_predict(&mut p.position, &mut p.velocity, lin, v0, dt, h2);
+                verlet_predict(&mut p.angle, &mut p.omega, ang, w0, dt, h2);
             }
         }
     }
 
     /// Completes the step from the accelerations evaluated at the predicted state.
     pub fn correct(&mut self, p: &mut Particles, acc: &[Vector], alpha: &[Real], dt: Real) {
-        let n = p.len();
         match self {
             IntegratorState::Gear5 {
                 lin,
@@ -182,30 +165,12 @@ impl IntegratorState {
                     GEAR[4] * 12.0 / (dt * dt),
                     GEAR[5] * 60.0 / (dt * dt * dt),
                 ];
-                for k in 0..n {
-                    let da = acc[k] - lin_pred[k];
-                    p.position[k] += da * s[0];
-                    p.velocity[k] += da * s[1];
-                    lin[0][k] += da * s[2];
-                    lin[1][k] += da * s[3];
-                    lin[2][k] += da * s[4];
-                    lin[3][k] += da * s[5];
-                    let dw = alpha[k] - ang_pred[k];
-                    p.angle[k] += dw * s[0];
-                    p.omega[k] += dw * s[1];
-                    ang[0][k] += dw * s[2];
-                    ang[1][k] += dw * s[3];
-                    ang[2][k] += dw * s[4];
-                    ang[3][k] += dw * s[5];
-                }
+                gear_correct(&mut p.position, &mut p.velocity, lin, lin_pred, acc, s);
+                gear_correct(&mut p.angle, &mut p.omega, ang, ang_pred, alpha, s);
             }
             IntegratorState::Verlet { lin, ang, v0, w0 } => {
-                for k in 0..n {
-                    p.velocity[k] = v0[k] + (lin[k] + acc[k]) * (dt / 2.0);
-                    p.omega[k] = w0[k] + (ang[k] + alpha[k]) * (dt / 2.0);
-                    lin[k] = acc[k];
-                    ang[k] = alpha[k];
-                }
+                verlet_correct(&mut p.velocity, lin, v0, acc, dt);
+                verlet_correct(&mut p.omega, ang, w0, alpha, dt);
             }
         }
     }
@@ -234,6 +199,127 @@ impl IntegratorState {
             }
         }
     }
+}
+
+/// Particles per parallel work item of the integrators' loops (each particle is independent, so
+/// the result does not depend on how they are shared out).
+const CHUNK: usize = 512;
+
+/// What both the linear (position: a point, derivatives: vectors) and the angular (scalars)
+/// degrees of freedom support.
+trait Derivative:
+    Copy + Send + Sync + Add<Output = Self> + Sub<Output = Self> + Mul<Real, Output = Self>
+{
+}
+impl<T> Derivative for T where
+    T: Copy + Send + Sync + Add<Output = T> + Sub<Output = T> + Mul<Real, Output = T>
+{
+}
+
+/// Gear's predictor (the Taylor series to fifth order) for one kind of degree of freedom:
+/// coordinate `x`, velocity `v`, the scaled second to fifth derivatives `d`, and `pred`, the
+/// predicted acceleration the corrector compares with. `h` = [dt²/2, dt³/6, dt⁴/24, dt⁵/120].
+fn gear_predict<X, T>(
+    x: &mut [X],
+    v: &mut [T],
+    d: &mut [Vec<T>; 4],
+    pred: &mut [T],
+    dt: Real,
+    h: [Real; 4],
+) where
+    X: AddAssign<T> + Send,
+    T: Derivative + AddAssign,
+{
+    let [h2, h3, h4, h5] = h;
+    let [d0, d1, d2, d3] = d;
+    (
+        x,
+        v,
+        d0.as_mut_slice(),
+        d1.as_mut_slice(),
+        d2.as_mut_slice(),
+        d3.as_mut_slice(),
+        pred,
+    )
+        .into_par_iter()
+        .with_min_len(CHUNK)
+        .for_each(|(x, v, d0, d1, d2, d3, pred)| {
+            let [a, b, c, e] = [*d0, *d1, *d2, *d3];
+            *x += *v * dt + a * h2 + b * h3 + c * h4 + e * h5;
+            *v += a * dt + b * h2 + c * h3 + e * h4;
+            *d0 = a + b * dt + c * h2 + e * h3;
+            *d1 = b + c * dt + e * h2;
+            *d2 = c + e * dt;
+            *pred = *d0;
+        });
+}
+
+/// Gear's corrector: every derivative moves by its coefficient `s` times the difference between
+/// the evaluated acceleration `acc` and the predicted one.
+fn gear_correct<X, T>(
+    x: &mut [X],
+    v: &mut [T],
+    d: &mut [Vec<T>; 4],
+    pred: &[T],
+    acc: &[T],
+    s: [Real; 6],
+) where
+    X: AddAssign<T> + Send,
+    T: Derivative + AddAssign,
+{
+    let [d0, d1, d2, d3] = d;
+    (
+        x,
+        v,
+        d0.as_mut_slice(),
+        d1.as_mut_slice(),
+        d2.as_mut_slice(),
+        d3.as_mut_slice(),
+        pred,
+        acc,
+    )
+        .into_par_iter()
+        .with_min_len(CHUNK)
+        .for_each(|(x, v, d0, d1, d2, d3, pred, acc)| {
+            let da = *acc - *pred;
+            *x += da * s[0];
+            *v += da * s[1];
+            *d0 += da * s[2];
+            *d1 += da * s[3];
+            *d2 += da * s[4];
+            *d3 += da * s[5];
+        });
+}
+
+/// Velocity Verlet's first half: the velocity kept in `v0`, the coordinate moved with the old
+/// acceleration `a`, the velocity given its first half-kick.
+fn verlet_predict<X, T>(x: &mut [X], v: &mut [T], a: &[T], v0: &mut [T], dt: Real, h2: Real)
+where
+    X: AddAssign<T> + Send,
+    T: Derivative + AddAssign,
+{
+    (x, v, a, v0)
+        .into_par_iter()
+        .with_min_len(CHUNK)
+        .for_each(|(x, v, a, v0)| {
+            *v0 = *v;
+            *x += *v * dt + *a * h2;
+            *v += *a * dt;
+        });
+}
+
+/// Velocity Verlet's second half: the velocity from the two accelerations, the new one kept.
+fn verlet_correct<T>(v: &mut [T], a: &mut [T], v0: &[T], acc: &[T], dt: Real)
+where
+    T: Derivative,
+{
+    (v, a, v0, acc)
+        .into_par_iter()
+        .with_min_len(CHUNK)
+        .for_each(|(v, a, v0, acc)| {
+            *v = *v0 + (*a + *acc) * (dt / 2.0);
+            *a = *acc;
+        });
 }
 
 #[cfg(test)]
