@@ -300,7 +300,12 @@ class Recording:
 
     def frame_at_step(self, step: int) -> Frame | None:
         """The frame of engine step `step`, or None when no /state was recorded there."""
-        return next((f for f in self.frames() if f.step == step), None)
+        state = self.topic("/state")
+        k = state.index_of_step(step)
+        if k is None:
+            return None
+        t = float(state["time"][k])
+        return next((f for f in self.frames(start=t, end=t) if f.step == step), None)
 
     def probe_states(self) -> Iterator[dict[str, Any]]:
         """The /probe messages (BASE, then LOADED and UNLOADED per direction) as rows, with
