@@ -59,7 +59,7 @@ impl<'a, 'py> Row<'a, 'py> {
                 Err(_) => array.as_array().iter().cloned().collect(),
             });
         }
-        item.extract::<Vec<T>>().map_err(Into::into)
+        item.extract::<Vec<T>>()
     }
 
     /// An optional nested message: present when the row's `has_<name>` is true (or, for a row
