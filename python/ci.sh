@@ -11,6 +11,8 @@ export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 pip=("$venv/bin/python" -m pip install --quiet --disable-pip-version-check)
 
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+# The build backend runs `maturin` from PATH.
+export PATH="$venv/bin:$PATH"
 "${pip[@]}" maturin pytest matplotlib numpy mcap==1.6.0 mcap-protobuf-support==0.6.0
 # The binary the tests compare analyze's JSON with (and run the small probe and failure scenes
 # with): whatever release build is there, else one without optional features.
