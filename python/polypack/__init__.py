@@ -304,7 +304,7 @@ class Recording:
         k = state.index_of_step(step)
         if k is None:
             return None
-        t = float(state["time"][k])
+        t = float(state.time[k])
         return next((f for f in self.frames(start=t, end=t) if f.step == step), None)
 
     def probe_states(self) -> Iterator[dict[str, Any]]:
