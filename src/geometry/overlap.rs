@@ -591,10 +591,84 @@ fn clip_both_runs(
         found_b
     };
     if in_b != Clipped::Separated && in_a != Clipped::Separated {
-        emit_run(a, sa, la, &ta, &mut OfA(boundary));
-        emit_run(b, sb, lb, &tb, &mut OfB(boundary));
+        emit_run_of_a(&va, a.len() - sa, la, &ta, boundary);
+        emit_run_of_b(&vb, b.len() - sb, lb, &tb, &mut boundary.sums);
     }
     Some((in_b, in_a))
+}
+
+/// The position in a run of `len` edges of its `o`-th edge in increasing edge order, when the
+/// first `past` edges of the run come before the wrap to edge 0.
+#[inline(always)]
+fn run_position(o: usize, past: usize, len: usize) -> usize {
+    if o + past < len {
+        o + past
+    } else {
+        o + past - len
+    }
+}
+
+/// [`emit_run`] into [`OfA`] for a single run, the edges s .. s + len (`to_wrap` = n − s of
+/// them before the wrap) between the window vertices `v` with intervals `t`, and the crossings
+/// counted directly: the edges before and after the run are empty, so a piece starts at an
+/// entry unless it starts at its edge's start and the previous edge of the run ends there
+/// (likewise for exits), and the first entry and exit are those of the lowest edges.
+#[inline(always)]
+fn emit_run_of_a(
+    v: &[Point; 4],
+    to_wrap: usize,
+    len: usize,
+    t: &[(Real, Real); 3],
+    boundary: &mut Boundary,
+) {
+    let past = to_wrap.min(len);
+    let nonempty = |k: usize| t[k].1 > t[k].0;
+    let mut count = 0;
+    let (mut first_entry, mut first_exit) = (None, None);
+    for o in 0..len {
+        let k = run_position(o, past, len);
+        let (t0, t1) = t[k];
+        if !(t1 > t0) {
+            continue;
+        }
+        let e = v[k + 1] - v[k];
+        let p = v[k] + e * t0;
+        let q = v[k] + e * t1;
+        boundary.sums.add_piece(p, q);
+        boundary.normal_a += rot_cw(&e) * (t1 - t0);
+        if t0 > 0.0 || !(k > 0 && nonempty(k - 1) && t[k - 1].1 == 1.0) {
+            count += 1;
+            first_entry.get_or_insert(p);
+        }
+        if t1 < 1.0 || !(k + 1 < len && nonempty(k + 1) && t[k + 1].0 == 0.0) {
+            count += 1;
+            first_exit.get_or_insert(q);
+        }
+    }
+    let crossings = &mut boundary.crossings;
+    crossings.count = count;
+    crossings.first_entry = first_entry;
+    crossings.first_exit = first_exit;
+}
+
+/// [`emit_run`] into [`OfB`] for a single run (see [`emit_run_of_a`]).
+#[inline(always)]
+fn emit_run_of_b(
+    v: &[Point; 4],
+    to_wrap: usize,
+    len: usize,
+    t: &[(Real, Real); 3],
+    sums: &mut BoundarySums,
+) {
+    let past = to_wrap.min(len);
+    for o in 0..len {
+        let k = run_position(o, past, len);
+        let (t0, t1) = t[k];
+        if t1 > t0 {
+            let e = v[k + 1] - v[k];
+            sums.add_piece(v[k] + e * t0, v[k] + e * t1);
+        }
+    }
 }
 
 /// Bit i set: vertex i of `sub` is surely outside edge line j of `clip`.
