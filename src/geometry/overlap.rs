@@ -331,19 +331,26 @@ fn clip_edge_off_lines(p: &Point, q: &Point, op: u32, oq: u32, clip: &[Point]) -
     if op & oq != 0 {
         return (1.0, 0.0);
     }
-    let (mut t_in, mut t_out): (Real, Real) = (0.0, 1.0);
-    let mut crossed = op | oq;
-    while crossed != 0 {
-        let j = crossed.trailing_zeros() as usize;
-        crossed &= crossed - 1;
+    // The lines p is outside of raise t_in, those q is outside of lower t_out (op and oq are
+    // disjoint here; max and min do not depend on the order).
+    let t_at = |j: usize| {
         let (b0, e) = edge_line(clip, j);
         let (f0, f1) = (cross(&e, &(p - b0)), cross(&e, &(q - b0)));
-        let t = f0 / (f0 - f1);
-        if op >> j & 1 != 0 {
-            t_in = if t > t_in { t } else { t_in };
-        } else {
-            t_out = if t < t_out { t } else { t_out };
-        }
+        f0 / (f0 - f1)
+    };
+    let mut t_in: Real = 0.0;
+    let mut entering = op;
+    while entering != 0 {
+        let t = t_at(entering.trailing_zeros() as usize);
+        entering &= entering - 1;
+        t_in = if t > t_in { t } else { t_in };
+    }
+    let mut t_out: Real = 1.0;
+    let mut leaving = oq;
+    while leaving != 0 {
+        let t = t_at(leaving.trailing_zeros() as usize);
+        leaving &= leaving - 1;
+        t_out = if t < t_out { t } else { t_out };
     }
     (t_in, t_out)
 }
