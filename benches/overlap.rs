@@ -382,6 +382,361 @@ fn pushed_pairs(sample: &Sample) -> Vec<Pair> {
     out
 }
 
+/// A prototype that is NOT bit-identical to `overlap()`, timed and compared here only: each
+/// candidate edge of one polygon (the run of at most three edges near the other's box) is
+/// clipped against the lines of the other's candidate run alone, not against all its lines
+/// (with the kernel's snap). That is exact in exact arithmetic (inside the other's box, its
+/// boundary consists of its candidate edges), but rounding can tip near-ties differently.
+/// `OVERLAP_LOCAL=1 cargo bench --bench overlap` reports its differences from `overlap()`.
+/// Measured (commit message of its introduction): no faster than the kernel, so not pursued.
+/// What it does not handle (a side that is not one such run, pieces that do not close,
+/// slivers, containment) goes to `overlap()`; `FALLBACKS` counts those.
+mod local {
+    use polypack::geometry::{Overlap, overlap};
+    use polypack::math::{Point, Real, Vector, cross, rot_ccw, rot_cw};
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    pub static FALLBACKS: AtomicUsize = AtomicUsize::new(0);
+
+    const CHORD_FLOOR: Real = 0.25;
+    const TOUCH_AREA: Real = 1e-12;
+    const CLOSURE: Real = 1e-9;
+    const SLIVER_AREA: Real = 1e-6;
+    const CULL: Real = 1e-9;
+
+    #[inline(always)]
+    fn bounds(p: &[Point]) -> ([Real; 2], [Real; 2]) {
+        let mut lo = [p[0].x, p[0].y];
+        let mut hi = lo;
+        for v in &p[1..] {
+            lo[0] = if v.x < lo[0] { v.x } else { lo[0] };
+            lo[1] = if v.y < lo[1] { v.y } else { lo[1] };
+            hi[0] = if v.x > hi[0] { v.x } else { hi[0] };
+            hi[1] = if v.y > hi[1] { v.y } else { hi[1] };
+        }
+        (lo, hi)
+    }
+
+    /// The single run of edges of `sub` not beyond one side of the box [lo, hi]: its first
+    /// edge and length (≤ 3), `Some((0, 0))` when there is none, `None` otherwise.
+    #[inline(always)]
+    fn run(sub: &[Point], lo: [Real; 2], hi: [Real; 2]) -> Option<(usize, usize)> {
+        let n = sub.len();
+        let code = |p: &Point| {
+            u32::from(p.x < lo[0])
+                | u32::from(p.y < lo[1]) << 1
+                | u32::from(hi[0] < p.x) << 2
+                | u32::from(hi[1] < p.y) << 3
+        };
+        let first = code(&sub[0]);
+        let mut prev = first;
+        let mut edges = 0u32;
+        for (i, p) in sub.iter().enumerate().skip(1) {
+            let c = code(p);
+            edges |= u32::from(prev & c == 0) << (i - 1);
+            prev = c;
+        }
+        edges |= u32::from(prev & first == 0) << (n - 1);
+        if edges == 0 {
+            return Some((0, 0));
+        }
+        let starts = edges & !(edges << 1 | edges >> (n - 1));
+        if starts == 0 || starts & (starts - 1) != 0 {
+            return None;
+        }
+        let s = starts.trailing_zeros() as usize;
+        let rotated = (u64::from(edges) >> s | u64::from(edges) << (n - s)) as u32;
+        let len = (!rotated).trailing_zeros() as usize;
+        (len <= 3).then_some((s, len))
+    }
+
+    #[inline(always)]
+    fn window(sub: &[Point], s: usize, len: usize) -> [Point; 4] {
+        let n = sub.len();
+        let at = |k: usize| {
+            let i = s + k.min(len);
+            sub[if i >= n { i - n } else { i }]
+        };
+        [at(0), at(1), at(2), at(3)]
+    }
+
+    /// Parameter intervals of the edges v[k] → v[k + 1], k < len, inside the lines of the
+    /// chain w[0 ..= lw]. Collinear same-direction edges: kept for A, dropped for B.
+    /// Distances within `rough` (a bound on every line's snap distance) of a line are compared
+    /// with the line's own snap distance (the kernel's): within it they count as on the line.
+    #[inline(always)]
+    fn clip(
+        v: &[Point; 4],
+        len: usize,
+        w: &[Point; 4],
+        lw: usize,
+        first: bool,
+        rough: Real,
+    ) -> [(Real, Real); 3] {
+        let mut t = [(1.0, 0.0); 3];
+        for k in 0..len {
+            let (p, q) = (v[k], v[k + 1]);
+            let (mut t0, mut t1): (Real, Real) = (0.0, 1.0);
+            for l in 0..lw {
+                let e = w[l + 1] - w[l];
+                let (mut f0, mut f1) = (cross(&e, &(p - w[l])), cross(&e, &(q - w[l])));
+                if f0.abs() <= rough || f1.abs() <= rough {
+                    let b0 = w[l];
+                    let snap = 1e-13 * (1.0 + b0.x.abs().max(b0.y.abs())) * e.norm();
+                    f0 = if f0.abs() <= snap { 0.0 } else { f0 };
+                    f1 = if f1.abs() <= snap { 0.0 } else { f1 };
+                }
+                if f0 < 0.0 {
+                    if f1 < 0.0 {
+                        t0 = 2.0;
+                        break;
+                    }
+                    let x = f0 / (f0 - f1);
+                    t0 = if x > t0 { x } else { t0 };
+                } else if f1 < 0.0 {
+                    let x = f0 / (f0 - f1);
+                    t1 = if x < t1 { x } else { t1 };
+                } else if !first && f0 == 0.0 && f1 == 0.0 && (q - p).dot(&e) > 0.0 {
+                    t0 = 2.0;
+                    break;
+                }
+            }
+            t[k] = (t0, t1);
+        }
+        t
+    }
+
+    /// The edge line of `clip` that `c` is farthest outside of (the kernel's near-miss test).
+    #[inline(always)]
+    fn separated_by_farthest(c: &Point, a: &[Point], b: &[Point], rough: Real) -> bool {
+        let m = b.len();
+        let (mut best, mut best_d2, mut best_e2) = (usize::MAX, 0.0, 1.0);
+        for j in 0..m {
+            let (b0, b1) = (b[j], b[if j + 1 == m { 0 } else { j + 1 }]);
+            let e = b1 - b0;
+            let d = cross(&e, &(c - b0));
+            let (d2, e2) = (d * d, e.norm_squared());
+            if d < 0.0 && d2 * best_e2 > best_d2 * e2 {
+                (best, best_d2, best_e2) = (j, d2, e2);
+            }
+        }
+        if best == usize::MAX {
+            return false;
+        }
+        let (b0, e) = (
+            b[best],
+            b[if best + 1 == m { 0 } else { best + 1 }] - b[best],
+        );
+        a.iter().all(|v| cross(&e, &(v - b0)) < -rough)
+    }
+
+    struct Sums {
+        origin: Point,
+        twice_area: Real,
+        moment: Vector,
+        mins: Point,
+        maxs: Point,
+        chain: Vector,
+        length: Real,
+    }
+
+    impl Sums {
+        #[inline(always)]
+        fn add(&mut self, p: Point, q: Point) {
+            let (u, v) = (p - self.origin, q - self.origin);
+            let w = cross(&u, &v);
+            self.twice_area += w;
+            self.moment += (u + v) * w;
+            let d = v - u;
+            self.chain += d;
+            self.length += d.x.abs() + d.y.abs();
+            for r in [p, q] {
+                self.mins.x = if r.x < self.mins.x { r.x } else { self.mins.x };
+                self.mins.y = if r.y < self.mins.y { r.y } else { self.mins.y };
+                self.maxs.x = if r.x > self.maxs.x { r.x } else { self.maxs.x };
+                self.maxs.y = if r.y > self.maxs.y { r.y } else { self.maxs.y };
+            }
+        }
+    }
+
+    fn fallback(a: &[Point], ca: &Point, b: &[Point], cb: &Point) -> Option<Overlap> {
+        FALLBACKS.fetch_add(1, Ordering::Relaxed);
+        overlap(a, ca, b, cb)
+    }
+
+    pub fn overlap_local(a: &[Point], ca: &Point, b: &[Point], cb: &Point) -> Option<Overlap> {
+        let (alo, ahi) = bounds(a);
+        let (blo, bhi) = bounds(b);
+        let big = |lo: [Real; 2], hi: [Real; 2]| 1.0 + (-lo[0]).max(-lo[1]).max(hi[0]).max(hi[1]);
+        let scale = big(alo, ahi).max(big(blo, bhi));
+        let margin = CULL * scale;
+        if ahi[0] < blo[0] - margin
+            || bhi[0] < alo[0] - margin
+            || ahi[1] < blo[1] - margin
+            || bhi[1] < alo[1] - margin
+        {
+            return None;
+        }
+        let rough = 2e-13 * scale * ((bhi[0] - blo[0]) + (bhi[1] - blo[1]));
+        if separated_by_farthest(ca, a, b, rough) {
+            return None;
+        }
+        let loosen = |lo: [Real; 2], hi: [Real; 2]| {
+            (
+                [lo[0] - margin, lo[1] - margin],
+                [hi[0] + margin, hi[1] + margin],
+            )
+        };
+        let (blo_l, bhi_l) = loosen(blo, bhi);
+        let (alo_l, ahi_l) = loosen(alo, ahi);
+        let (Some((sa, la)), Some((sb, lb))) = (run(a, blo_l, bhi_l), run(b, alo_l, ahi_l)) else {
+            return fallback(a, ca, b, cb);
+        };
+        if la == 0 || lb == 0 {
+            // No edge of one side reaches the other's box: apart, or containment.
+            return fallback(a, ca, b, cb);
+        }
+        let (va, vb) = (window(a, sa, la), window(b, sb, lb));
+        let rough_a = 2e-13 * scale * ((ahi[0] - alo[0]) + (ahi[1] - alo[1]));
+        let ta = clip(&va, la, &vb, lb, true, rough);
+        let tb = clip(&vb, lb, &va, la, false, rough_a);
+
+        let origin = Point::from((ca.coords + cb.coords) * 0.5);
+        let mut sums = Sums {
+            origin,
+            twice_area: 0.0,
+            moment: Vector::zeros(),
+            mins: Point::new(Real::INFINITY, Real::INFINITY),
+            maxs: Point::new(Real::NEG_INFINITY, Real::NEG_INFINITY),
+            chain: Vector::zeros(),
+            length: 0.0,
+        };
+        let mut normal_a = Vector::zeros();
+        let nonempty = |t: &[(Real, Real); 3], k: usize| t[k].1 > t[k].0;
+        let (mut n_cross, mut first_entry, mut first_exit) = (0, None, None);
+        let mut pieces = 0;
+        for k in 0..la {
+            let (t0, t1) = ta[k];
+            if !(t1 > t0) {
+                continue;
+            }
+            pieces += 1;
+            let e = va[k + 1] - va[k];
+            let (p, q) = (va[k] + e * t0, va[k] + e * t1);
+            sums.add(p, q);
+            normal_a += rot_cw(&e) * (t1 - t0);
+            if t0 > 0.0 || !(k > 0 && nonempty(&ta, k - 1) && ta[k - 1].1 == 1.0) {
+                n_cross += 1;
+                first_entry.get_or_insert(p);
+            }
+            if t1 < 1.0 || !(k + 1 < la && nonempty(&ta, k + 1) && ta[k + 1].0 == 0.0) {
+                n_cross += 1;
+                first_exit.get_or_insert(q);
+            }
+        }
+        for k in 0..lb {
+            let (t0, t1) = tb[k];
+            if t1 > t0 {
+                pieces += 1;
+                let e = vb[k + 1] - vb[k];
+                sums.add(vb[k] + e * t0, vb[k] + e * t1);
+            }
+        }
+        if pieces == 0 {
+            return None;
+        }
+        if sums.chain.norm() > CLOSURE * sums.length {
+            return fallback(a, ca, b, cb);
+        }
+        let area = 0.5 * sums.twice_area;
+        let chord_a = normal_a.norm();
+        if !(area > TOUCH_AREA * chord_a * chord_a) {
+            return None;
+        }
+        let r2 = (sums.mins - origin)
+            .norm_squared()
+            .max((sums.maxs - origin).norm_squared());
+        if area < SLIVER_AREA * r2 || n_cross != 2 {
+            return fallback(a, ca, b, cb);
+        }
+        let mut point = origin + sums.moment / (3.0 * sums.twice_area);
+        point.x = point.x.clamp(sums.mins.x, sums.maxs.x);
+        point.y = point.y.clamp(sums.mins.y, sums.maxs.y);
+        let floor = CHORD_FLOOR * area.sqrt();
+        if chord_a < floor {
+            return fallback(a, ca, b, cb);
+        }
+        let chord = chord_a;
+        let normal = normal_a / chord_a;
+        let tangent = rot_ccw(&normal);
+        let (c1, c2) = (first_entry.unwrap(), first_exit.unwrap());
+        Some(Overlap {
+            area,
+            point,
+            c1,
+            c2,
+            crossings: n_cross,
+            chord,
+            tangent,
+            normal,
+            delta: area / chord,
+            branch_a: point - ca,
+            branch_b: point - cb,
+        })
+    }
+}
+
+/// Largest differences of the prototype `local::overlap_local` from `overlap()`.
+#[derive(Default, Debug)]
+struct LocalDiffs {
+    compared: usize,
+    both: usize,
+    /// One says overlap, the other not.
+    disagree: usize,
+    /// ... of which with an area above 1e-9 of the polygons' squared size.
+    disagree_big: usize,
+    area: f64,
+    point: f64,
+    normal: f64,
+    delta: f64,
+    c12: f64,
+}
+
+impl LocalDiffs {
+    fn check(&mut self, a: &[Point], ca: &Point, b: &[Point], cb: &Point) {
+        let ours = overlap(a, ca, b, cb);
+        let proto = local::overlap_local(a, ca, b, cb);
+        self.compared += 1;
+        match (ours, proto) {
+            (Some(o), Some(p)) => {
+                self.both += 1;
+                let rel = |x: f64, y: f64| ((x - y) / x).abs();
+                let size = o.area.sqrt();
+                self.area = self.area.max(rel(o.area, p.area));
+                self.point = self.point.max((o.point - p.point).norm() / size);
+                self.normal = self.normal.max((o.normal - p.normal).norm());
+                self.delta = self.delta.max(rel(o.delta, p.delta));
+                self.c12 = self
+                    .c12
+                    .max(((o.c1 - p.c1).norm() + (o.c2 - p.c2).norm()) / o.chord);
+            }
+            (None, None) => {}
+            (o, p) => {
+                self.disagree += 1;
+                let area = o.or(p).unwrap().area;
+                let bx = Aabb::from_points(a);
+                let size = (bx.maxs - bx.mins).norm_squared();
+                if area > 1e-9 * size {
+                    self.disagree_big += 1;
+                    if self.disagree_big <= 5 {
+                        eprintln!("prototype disagrees: {o:?} vs {p:?} for {a:?} / {b:?}");
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Half the default neighbour-list skin: the stepper's candidates have boxes loosened by this
 /// that intersect.
 const CANDIDATE_MARGIN: f64 = 0.025;
@@ -481,6 +836,19 @@ fn bench_group(c: &mut Criterion, name: &str, pairs: &[Pair]) {
             acc
         })
     });
+    group.bench_function("local_prototype", |bencher| {
+        bencher.iter(|| {
+            let mut acc = 0.0;
+            for p in pairs {
+                if let Some(o) =
+                    local::overlap_local(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb)
+                {
+                    acc += o.delta;
+                }
+            }
+            acc
+        })
+    });
     group.bench_function("reference_kernel", |bencher| {
         bencher.iter(|| {
             let mut acc = 0.0;
@@ -530,6 +898,55 @@ fn bench(c: &mut Criterion) {
     let sample = sample();
     let pushed = pushed_pairs(&sample);
     let near_miss = near_miss_pairs(&sample);
+    if std::env::var_os("OVERLAP_LOCAL").is_some() {
+        // The prototype against the kernel: on the bench pairs, then on the fuzz pairs.
+        use std::sync::atomic::Ordering;
+        for (name, pairs) in [("overlapping", &pushed), ("near misses", &near_miss)] {
+            let mut d = LocalDiffs::default();
+            local::FALLBACKS.store(0, Ordering::Relaxed);
+            for p in pairs {
+                d.check(&p.a, &p.ca, &p.b, &p.cb);
+                d.check(&p.b, &p.cb, &p.a, &p.ca);
+            }
+            let fallbacks = local::FALLBACKS.load(Ordering::Relaxed);
+            eprintln!("prototype on the bench's {name}: {d:?}, {fallbacks} fallbacks");
+        }
+        // Both on the overlapping pairs the prototype settles itself (no fallback).
+        let own: Vec<&Pair> = pushed
+            .iter()
+            .filter(|p| {
+                let before = local::FALLBACKS.load(Ordering::Relaxed);
+                local::overlap_local(&p.a, &p.ca, &p.b, &p.cb);
+                local::FALLBACKS.load(Ordering::Relaxed) == before
+            })
+            .collect();
+        for round in 0..3 {
+            for (name, f) in [
+                (
+                    "kernel",
+                    overlap as fn(&[Point], &Point, &[Point], &Point) -> Option<Overlap>,
+                ),
+                ("prototype", local::overlap_local),
+            ] {
+                let start = std::time::Instant::now();
+                let mut acc = 0.0;
+                for _ in 0..20_000 {
+                    for p in &own {
+                        if let Some(o) = f(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb) {
+                            acc += o.delta;
+                        }
+                    }
+                }
+                let ns = start.elapsed().as_secs_f64() * 1e9 / (20_000.0 * own.len() as f64);
+                eprintln!(
+                    "round {round}: {name} {ns:.1} ns per pair on the {} pairs the prototype settles ({acc:.3})",
+                    own.len()
+                );
+            }
+        }
+        fuzz::run_local();
+        std::process::exit(0);
+    }
     check_against_reference(&pushed);
     check_against_reference(&near_miss);
     eprintln!(
@@ -600,6 +1017,24 @@ mod fuzz {
         compared: usize,
         overlapping: usize,
         mismatches: usize,
+        /// Compare the prototype `local` against the kernel instead, into this.
+        local: Option<LocalDiffs>,
+    }
+
+    /// The fuzz pairs, `local::overlap_local` against `overlap()`.
+    pub fn run_local() {
+        use std::sync::atomic::Ordering;
+        local::FALLBACKS.store(0, Ordering::Relaxed);
+        let mut tally = Tally {
+            local: Some(LocalDiffs::default()),
+            ..Tally::default()
+        };
+        pairs(&mut tally);
+        eprintln!(
+            "prototype on the fuzz pairs: {:?}, {} fallbacks",
+            tally.local.unwrap(),
+            local::FALLBACKS.load(Ordering::Relaxed)
+        );
     }
 
     impl Tally {
@@ -610,6 +1045,11 @@ mod fuzz {
             }
             let ca = area_centroid(a, a[0]).1;
             let cb = area_centroid(b, b[0]).1;
+            if let Some(d) = &mut self.local {
+                d.check(a, &ca, b, &cb);
+                d.check(b, &cb, a, &ca);
+                return;
+            }
             for (x, cx, y, cy) in [(a, &ca, b, &cb), (b, &cb, a, &ca)] {
                 let ours = overlap(x, cx, y, cy);
                 let theirs = reference::overlap_reference_kernel(x, cx, y, cy);
@@ -636,6 +1076,12 @@ mod fuzz {
 
     pub fn run() {
         let mut tally = Tally::default();
+        pairs(&mut tally);
+        assert_eq!(tally.mismatches, 0, "the kernel differs from the reference");
+    }
+
+    /// Hands every fuzz pair to `tally`.
+    fn pairs(tally: &mut Tally) {
         let mut rng = ChaCha8Rng::seed_from_u64(99);
         // Random ellipse polygons, from deep overlaps to just apart.
         for _ in 0..300_000 {
@@ -775,6 +1221,5 @@ mod fuzz {
             }
         }
         tally.report("needles");
-        assert_eq!(tally.mismatches, 0, "the kernel differs from the reference");
     }
 }
