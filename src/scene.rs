@@ -135,13 +135,16 @@ use crate::sample::{MAX_CELLS, SampleSpec};
 /// exceed 1 % of this value" (Sec. II C).
 pub const MAX_STRESS_OVER_K_N: Real = 0.01;
 
-/// Smallest non-zero stress a scene may apply, as a fraction of k_n. The model in these units is
-/// scale-invariant (overlaps ∝ σ/k_n, relaxation in the same steps) only while the overlaps stay
-/// far above the round-off of the coordinates. Measured on the 10 × 10 sample of seed 3, an
+/// Smallest non-zero stress a scene may apply, as a fraction of k_n. In these units the model
+/// should be scale-invariant (overlaps ∝ σ/k_n, relaxation in the same steps); it is, down to
+/// this bound, and not below it. Why is not established: the overlaps there (≈ 10⁻⁸ ℓ0) are far
+/// above the coordinates' round-off, so some absolute length (the overlap kernel's cull distance,
+/// 10⁻⁹ of the coordinates, or a membrane threshold) is the likely cause. Measured on the 10 × 10 sample of seed 3, an
 /// isotropic stage to 0.5 MPa (scenes/README.md): at σ/k_n = 10⁻⁶ and 10⁻⁷ it relaxes in the
 /// 25 100 steps of σ/k_n = 3.1·10⁻³ with the same Love stress and strains scaled to 0.3 %; at 10⁻⁸
 /// the strains are off by 2–5 %; at 3·10⁻⁹ and below it does not relax in 3 t0, and from 10⁻¹⁰ on
-/// it fails. (With k_n = 10³⁰⁸ the stresses are subnormal numbers and a stage crawls for hours.)
+/// it fails. (At k_n = 10³⁰⁸ MPa, a stress of 0.5 MPa is the subnormal number 5·10⁻³⁰⁹; such a
+/// run used to go on without a word.)
 pub const MIN_STRESS_OVER_K_N: Real = 1e-7;
 
 /// A validated scene. Its invariants are listed in the [module documentation](self).
