@@ -48,19 +48,14 @@ fn run_sample(threads: usize, integrator: IntegratorKind, side: u32, steps: u64)
 #[test]
 fn bit_identical_with_one_and_two_threads() {
     for integrator in IntegratorKind::ALL {
-        let one = run(1, integrator);
-        let two = run(2, integrator);
-        assert_eq!(
-            one.len(),
-            two.len(),
-            "{integrator}: different contact counts"
-        );
-        let first = one.iter().zip(&two).position(|(a, b)| a != b);
-        assert!(
-            first.is_none(),
-            "{integrator}: states differ at word {first:?}"
-        );
+        assert_same_bits(&run(1, integrator), &run(2, integrator), integrator.name());
     }
+}
+
+fn assert_same_bits(one: &[u64], other: &[u64], what: &str) {
+    assert_eq!(one.len(), other.len(), "{what}: different lengths");
+    let first = one.iter().zip(other).position(|(a, b)| a != b);
+    assert!(first.is_none(), "{what}: states differ at word {first:?}");
 }
 
 #[test]
@@ -70,15 +65,6 @@ fn bit_identical_with_one_two_and_three_threads_on_a_large_sample() {
     let one = run_sample(1, IntegratorKind::Gear5, 40, 300);
     for threads in [2, 3] {
         let other = run_sample(threads, IntegratorKind::Gear5, 40, 300);
-        assert_eq!(
-            one.len(),
-            other.len(),
-            "{threads} threads: different lengths"
-        );
-        let first = one.iter().zip(&other).position(|(a, b)| a != b);
-        assert!(
-            first.is_none(),
-            "{threads} threads: states differ at word {first:?}"
-        );
+        assert_same_bits(&one, &other, &format!("{threads} threads"));
     }
 }
