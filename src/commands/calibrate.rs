@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 use polypack::math::Real;
+use polypack::protocol::Progress;
 use polypack::scene::Scene;
 use polypack::tradeoff::calibrate::{
     self, Attempt, CalibrateObserver, Calibration, Options, with_settings,
@@ -18,16 +19,24 @@ use crate::cli::CalibrateArgs;
 struct Lines {
     quiet: bool,
     heartbeat: Heartbeat,
+    /// The running trial's settings, for the progress lines.
+    running: String,
 }
 
 impl CalibrateObserver for Lines {
     fn start(&mut self, lambda: Real, steps: Real) {
-        self.heartbeat.set(format!(
-            "calibrate: running λ = {lambda:e}, steps_per_period = {steps}"
-        ));
+        self.running = format!("calibrate: λ = {lambda:e}, steps_per_period = {steps}");
+        self.heartbeat.set(format!("{}: running", self.running));
         if !self.quiet {
             eprintln!("run λ = {lambda:e}, steps_per_period = {steps}");
         }
+    }
+    fn progress(&mut self, p: &Progress<'_>) {
+        self.heartbeat.set(format!(
+            "{}: {}",
+            self.running,
+            super::heartbeat::describe(p)
+        ));
     }
     fn done(&mut self, a: &Attempt) {
         if self.quiet {
@@ -87,6 +96,7 @@ pub fn run(args: &CalibrateArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         &mut Lines {
             quiet,
             heartbeat: Heartbeat::start(quiet),
+            running: String::new(),
         },
     )?;
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;

@@ -14,6 +14,8 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use polypack::protocol::Progress;
+
 /// The environment variable that sets the interval, in seconds.
 pub const INTERVAL_VAR: &str = "POLYPACK_PROGRESS_INTERVAL";
 const DEFAULT_INTERVAL: Duration = Duration::from_secs(30);
@@ -73,6 +75,20 @@ impl Drop for Heartbeat {
             let _ = thread.join();
         }
     }
+}
+
+/// A run's progress as the lines say it: stage, phase, simulated time, step, steps/s.
+pub fn describe(p: &Progress<'_>) -> String {
+    format!(
+        "stage {}/{} {} ({}): t = {:.4} t0, step {}, {:.0} steps/s",
+        p.index + 1,
+        p.stages,
+        p.stage.name,
+        p.phase,
+        p.time,
+        p.steps,
+        p.steps_per_second
+    )
 }
 
 /// The interval from [`INTERVAL_VAR`]; a value that is not a positive number of seconds is

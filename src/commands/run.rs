@@ -28,16 +28,7 @@ struct Display<'h> {
 
 impl Observer for Display<'_> {
     fn progress(&mut self, p: &Progress<'_>) {
-        self.heartbeat.set(format!(
-            "stage {}/{} {} ({}): t = {:.4} t0, step {}, {:.0} steps/s",
-            p.index + 1,
-            p.stages,
-            p.stage.name,
-            p.phase,
-            p.time,
-            p.steps,
-            p.steps_per_second
-        ));
+        self.heartbeat.set(super::heartbeat::describe(p));
         if let Some(bar) = &self.bar {
             bar.set_message(format!(
                 "stage {}/{} {} ({}): t = {:.4} t0, {:.0} steps/s, E_kin = {:.3e}, σ1/k_n = {:.3e}, σ3/k_n = {:.3e}",

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 
+use polypack::protocol::Progress;
 use polypack::scene::Scene;
 use polypack::tradeoff::{self, Knob, TradeoffObserver, Trial, report};
 
@@ -17,12 +18,14 @@ struct Lines {
     quiet: bool,
     started: Instant,
     heartbeat: Heartbeat,
+    /// "[i/total] what" of the running trial, for the progress lines.
+    running: String,
 }
 
 impl TradeoffObserver for Lines {
     fn start(&mut self, index: usize, total: usize, what: &str) {
-        self.heartbeat
-            .set(format!("[{}/{total}] {what}: running", index + 1));
+        self.running = format!("[{}/{total}] {what}", index + 1);
+        self.heartbeat.set(format!("{}: running", self.running));
         if !self.quiet {
             eprintln!(
                 "[{}/{total}] {what}: running ({:.0} s so far)",
@@ -30,6 +33,13 @@ impl TradeoffObserver for Lines {
                 self.started.elapsed().as_secs_f64()
             );
         }
+    }
+    fn progress(&mut self, p: &Progress<'_>) {
+        self.heartbeat.set(format!(
+            "{}: {}",
+            self.running,
+            super::heartbeat::describe(p)
+        ));
     }
     fn done(&mut self, index: usize, total: usize, what: &str, result: &Result<Trial, String>) {
         if self.quiet {
@@ -82,6 +92,7 @@ pub fn run(args: &TradeoffArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         quiet,
         started: Instant::now(),
         heartbeat: Heartbeat::start(quiet),
+        running: String::new(),
     };
     let table = tradeoff::run(&scene, &knobs, &mut lines)?;
     let written = report::write(&table, scene.material.k_n_mpa, &out)

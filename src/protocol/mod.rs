@@ -13,6 +13,6 @@ pub mod runner;
 
 pub use loading::MembraneLoading;
 pub use runner::{
-    Measurement, Observer, Progress, Run, RunError, RunSummary, StageCursor, StageOutcome,
-    StageReport,
+    Measurement, Observer, OnProgress, Progress, Run, RunError, RunSummary, StageCursor,
+    StageOutcome, StageReport,
 };

@@ -139,6 +139,16 @@ pub trait Observer {
     }
 }
 
+/// An observer that hears only the progress reports, and hands each to a closure (a batch
+/// command's progress line, e.g.).
+pub struct OnProgress<F: FnMut(&Progress<'_>)>(pub F);
+
+impl<F: FnMut(&Progress<'_>)> Observer for OnProgress<F> {
+    fn progress(&mut self, p: &Progress<'_>) {
+        (self.0)(p);
+    }
+}
+
 /// Where a stage is: everything the stage loop keeps, so that a checkpoint can capture it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StageCursor {

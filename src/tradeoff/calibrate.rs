@@ -18,6 +18,7 @@ use serde::Serialize;
 
 use crate::dynamics::{Particles, stable_steps_per_period};
 use crate::math::Real;
+use crate::protocol::{Observer, OnProgress, Progress};
 use crate::sample::Sample;
 use crate::scene::Scene;
 
@@ -153,6 +154,8 @@ pub enum CalibrateError {
 /// Told about each run.
 pub trait CalibrateObserver {
     fn start(&mut self, _lambda: Real, _steps: Real) {}
+    /// The running trial's progress, about five times a second.
+    fn progress(&mut self, _p: &Progress<'_>) {}
     fn done(&mut self, _attempt: &Attempt) {}
 }
 
@@ -188,7 +191,8 @@ struct Search<'a, 'o> {
 }
 
 /// What runs one scene: [`trial::run`], or a model of it in tests.
-pub type Runner = dyn Fn(&Scene) -> Result<Trial, trial::TrialError> + Sync;
+pub type Runner =
+    dyn Fn(&Scene, Option<&mut dyn Observer>) -> Result<Trial, trial::TrialError> + Sync;
 
 impl Search<'_, '_> {
     /// The index of the run at (λ, s), running it if it has not been.
@@ -201,7 +205,13 @@ impl Search<'_, '_> {
             return k;
         }
         self.observer.start(lambda, steps);
-        let trial = (self.runner)(&with_settings(self.scene, lambda, steps)).map_err(|e| e.0);
+        let observer = &mut *self.observer;
+        let mut progress = OnProgress(|p: &Progress<'_>| observer.progress(p));
+        let trial = (self.runner)(
+            &with_settings(self.scene, lambda, steps),
+            Some(&mut progress),
+        )
+        .map_err(|e| e.0);
         let attempt = Attempt {
             lambda,
             steps_per_period: steps,
@@ -363,8 +373,11 @@ mod tests {
 
     /// A model of the strain response: ε1 = 1 + a λ/λ0 + b / s², the rate error linear in λ
     /// and the integration error second order in dt; unstable (an error) below 4 steps.
-    fn model(a: Real, b: Real) -> impl Fn(&Scene) -> Result<Trial, TrialError> + Sync {
-        move |scene: &Scene| {
+    fn model(
+        a: Real,
+        b: Real,
+    ) -> impl Fn(&Scene, Option<&mut dyn Observer>) -> Result<Trial, TrialError> + Sync {
+        move |scene: &Scene, _: Option<&mut dyn Observer>| {
             let (lambda, s) = (scene.material.lambda, scene.numerics.steps_per_period);
             if s < 4.0 {
                 return Err(TrialError("step 3: energy grew".into()));

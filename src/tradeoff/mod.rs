@@ -18,6 +18,7 @@ pub mod trial;
 
 use serde::Serialize;
 
+use crate::protocol::{OnProgress, Progress};
 use crate::scene::Scene;
 
 pub use knobs::{Knob, Setting};
@@ -80,6 +81,8 @@ pub enum TradeoffError {
 /// Told before and after each run (index from 0, of `total` distinct runs).
 pub trait TradeoffObserver {
     fn start(&mut self, _index: usize, _total: usize, _what: &str) {}
+    /// The running trial's progress, about five times a second.
+    fn progress(&mut self, _p: &Progress<'_>) {}
     fn done(&mut self, _index: usize, _total: usize, _what: &str, _result: &Result<Trial, String>) {
     }
 }
@@ -111,7 +114,8 @@ pub fn run(
     let mut results: Vec<Result<Trial, String>> = Vec::with_capacity(total);
     for (k, (scene, what)) in scenes.iter().enumerate() {
         observer.start(k, total, what);
-        let r = trial::run(scene).map_err(|e| e.0);
+        let mut progress = OnProgress(|p: &Progress<'_>| observer.progress(p));
+        let r = trial::run(scene, Some(&mut progress)).map_err(|e| e.0);
         observer.done(k, total, what, &r);
         if k == 0 {
             match &r {

@@ -9,8 +9,8 @@ use serde::Serialize;
 use crate::analysis::envelope::{Envelope, EnvelopeAnalysis, wrap};
 use crate::analysis::probe::envelope;
 use crate::math::{Real, Vector};
-use crate::protocol::StageOutcome;
 use crate::protocol::execute::{Options, error_chain, execute};
+use crate::protocol::{Observer, StageOutcome};
 use crate::record::proto::{self, ProbePhase};
 use crate::scene::Scene;
 
@@ -51,15 +51,19 @@ pub struct Trial {
 pub struct TrialError(pub String);
 
 /// Runs `scene` without a recording (with the probe's hold stage when it has a probe) and
-/// measures it.
-pub fn run(scene: &Scene) -> Result<Trial, TrialError> {
+/// measures it; `observer` hears the run's stages and progress.
+pub fn run(scene: &Scene, observer: Option<&mut dyn Observer>) -> Result<Trial, TrialError> {
     let scene = if scene.probe.is_some() {
         scene.with_probe_hold()
     } else {
         scene.clone()
     };
     let started = Instant::now();
-    let done = execute(&scene, Options::default()).map_err(|e| TrialError(error_chain(&e)))?;
+    let options = Options {
+        observer,
+        ..Options::default()
+    };
+    let done = execute(&scene, options).map_err(|e| TrialError(error_chain(&e)))?;
     let wall = started.elapsed();
     let summary = done
         .summary
