@@ -25,7 +25,7 @@ use std::hint::black_box;
 /// The overlap kernel before the edge-culling rewrite: every edge clipped against every
 /// half-plane of the other polygon, line by line.
 mod reference {
-    use polypack::geometry::{MAX_VERTICES, Overlap, intersection_polygon};
+    use polypack::geometry::{MAX_VERTICES, Overlap, area_centroid, intersection_polygon};
     use polypack::math::{Point, Real, Vector, cross, rot_ccw, rot_cw};
 
     /// Floor of the chord relative to √a: the kernel's current value (commit 98bca10 raised it
@@ -39,6 +39,9 @@ mod reference {
     const CLOSURE: Real = 1e-9;
     /// Overlaps with a ≤ this · |S|² are touching contacts and count as none.
     const TOUCH_AREA: Real = 1e-12;
+    /// Below this · R² (R: the overlap's distance from the sums' origin) the centroid is taken
+    /// from the clipped polygon about its own first vertex (the kernel's rule since c5ffc3d).
+    const SLIVER_AREA: Real = 1e-6;
 
     /// Parameter intervals [t_in, t_out] of the edges of one polygon that lie inside the other.
     struct EdgeIntervals {
@@ -233,6 +236,18 @@ mod reference {
             return None;
         }
         let mut point = origin + sums.moment / (3.0 * sums.twice_area);
+        let r2 = (sums.mins - origin)
+            .norm_squared()
+            .max((sums.maxs - origin).norm_squared());
+        if area < SLIVER_AREA * r2 {
+            let poly = intersection_polygon(a, b);
+            if poly.len() >= 3 {
+                let (sliver, c) = area_centroid(&poly, poly[0]);
+                if sliver > 0.0 && c.x.is_finite() && c.y.is_finite() {
+                    point = c;
+                }
+            }
+        }
         point.x = point.x.clamp(sums.mins.x, sums.maxs.x);
         point.y = point.y.clamp(sums.mins.y, sums.maxs.y);
 
