@@ -136,17 +136,19 @@ use crate::sample::{MAX_CELLS, SampleSpec};
 pub const MAX_STRESS_OVER_K_N: Real = 0.01;
 
 /// Smallest non-zero stress a scene may apply, as a fraction of k_n. In these units the model
-/// should be scale-invariant (overlaps ∝ σ/k_n, relaxation in the same steps); it is, down to
-/// this bound, and not below it. Part of the cause is the membrane's contour walk, whose
-/// tolerance (`membrane::RELATIVE_TOLERANCE`, 10⁻¹⁰ of the mean polygon size) was chosen for
+/// should be scale-invariant (overlaps ∝ σ/k_n, relaxation in the same steps); it is down to this
+/// bound and not below it. Measured on the 10 × 10 sample of seed 3, an isotropic stage to
+/// 0.5 MPa (scenes/README.md): at σ/k_n = 10⁻⁶ and 10⁻⁷ it relaxes in the 25 100 steps of
+/// σ/k_n = 3.1·10⁻³ with the same Love stress and strains scaled to 0.3 %; at 10⁻⁸ the strains are
+/// off by 2–5 %; at 3·10⁻⁹ and 10⁻⁹ it does not relax in 3 t0; from 10⁻¹¹ on it fails.
+///
+/// Part of the cause is the membrane's contour walk, whose tolerance
+/// (`membrane::RELATIVE_TOLERANCE`, 10⁻¹⁰ of the mean polygon size) was chosen for
 /// σ/k_n ≥ 10⁻⁶: with it set to 10⁻¹³, σ/k_n = 10⁻⁸ relaxes in 25 100 steps with the Love stress
 /// of 3.1·10⁻³ (ε1 still 5 % off), but 3·10⁻⁹ and 10⁻⁹ still do not relax, so another absolute
-/// length is involved (the overlap kernel's snap and cull distances are candidates). Measured on the 10 × 10 sample of seed 3, an
-/// isotropic stage to 0.5 MPa (scenes/README.md): at σ/k_n = 10⁻⁶ and 10⁻⁷ it relaxes in the
-/// 25 100 steps of σ/k_n = 3.1·10⁻³ with the same Love stress and strains scaled to 0.3 %; at 10⁻⁸
-/// the strains are off by 2–5 %; at 3·10⁻⁹ and below it does not relax in 3 t0, and from 10⁻¹⁰ on
-/// it fails. (At k_n = 10³⁰⁸ MPa, a stress of 0.5 MPa is the subnormal number 5·10⁻³⁰⁹; such a
-/// run used to go on without a word.)
+/// length is involved (the overlap kernel's snap and cull distances are candidates). At
+/// k_n = 10³⁰⁸ MPa a stress of 0.5 MPa is the subnormal number 5·10⁻³⁰⁹ k_n; such a run used to
+/// go on without a word.
 pub const MIN_STRESS_OVER_K_N: Real = 1e-7;
 
 /// A validated scene. Its invariants are listed in the [module documentation](self).
