@@ -547,7 +547,7 @@ impl Engine {
         self.timings.neighbour_search += t.elapsed();
 
         if rebuilt {
-            self.remap_history();
+            self.rebuild_pair_slots();
         }
 
         let t = std::time::Instant::now();
@@ -639,6 +639,13 @@ impl Engine {
                 *slot = Some(c.history);
             }
         }
+    }
+
+    /// The per-pair slots and the per-particle incidence lists of the freshly rebuilt neighbour
+    /// list: its pair indices are new, so everything indexed by them is made again.
+    fn rebuild_pair_slots(&mut self) {
+        self.remap_history();
+        let pairs = self.neighbours.pairs();
         self.pair_force.clear();
         self.pair_force.resize(pairs.len(), None);
 
