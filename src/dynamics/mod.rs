@@ -5,6 +5,7 @@ pub mod energy;
 pub mod engine;
 pub mod integrator;
 pub mod particles;
+pub mod threads;
 
 pub use energy::EnergyLedger;
 pub use engine::{
