@@ -75,6 +75,11 @@ pub const ENERGY_GROWTH_STEPS: u32 = 4;
 /// the result, only how the work is shared).
 const CONTACT_CHUNK: usize = 256;
 
+/// Fewest chunks a thread takes in the contact phase: the phase is shared only from 512
+/// candidate pairs on (≈ 75 µs of work). Below that, waking a second thread costs more than it
+/// saves; the 10 × 10 sample's 261 pairs were split 256 + 5.
+const CONTACT_CHUNKS_PER_TASK: usize = 2;
+
 /// The closed contacts of one chunk of the candidate pairs.
 #[derive(Debug, Default)]
 struct ChunkContacts {
@@ -730,6 +735,7 @@ impl Engine {
             .zip(pairs.par_chunks(CONTACT_CHUNK))
             .zip(self.history.par_chunks_mut(CONTACT_CHUNK))
             .zip(self.pair_force.par_chunks_mut(CONTACT_CHUNK))
+            .with_min_len(CONTACT_CHUNKS_PER_TASK)
             .for_each(|(((out, pairs), history), forces)| {
                 out.contacts.clear();
                 out.too_large = false;
