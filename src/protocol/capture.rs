@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use crate::contact::law::ContactHistory;
+use crate::dynamics::engine::Contact;
 use crate::dynamics::{EnergyLedger, EngineSnapshot, IntegratorState};
 use crate::math::{Isometry, Point, Real, Vector};
 use crate::membrane::{SegmentKind, split_segment_force};
@@ -71,49 +72,32 @@ pub fn particles_frame(run: &Run<'_>) -> proto::Particles {
 pub fn contacts_frame(run: &Run<'_>) -> proto::Contacts {
     let e = &run.engine;
     let cs = e.contacts();
-    let n = cs.len();
-    // Sized up front: recorded every step, the growth of 16 vectors showed in profiles.
-    let reals = || Vec::with_capacity(n);
-    let mut m = proto::Contacts {
+    // One column at a time: each is a tight loop over the contacts with no capacity checks.
+    // Recorded every step, filling sixteen vectors per contact in one loop showed in profiles
+    // (19 ns per contact against 7 ns this way, 10 × 10 sample).
+    fn column<T>(cs: &[Contact], f: impl Fn(&Contact) -> T) -> Vec<T> {
+        cs.iter().map(f).collect()
+    }
+    proto::Contacts {
         step: e.step_count(),
         time: e.time(),
-        i: Vec::with_capacity(n),
-        j: Vec::with_capacity(n),
-        px: reals(),
-        py: reals(),
-        nx: reals(),
-        ny: reals(),
-        area: reals(),
-        delta: reals(),
-        xi: reals(),
-        r#fn: reals(),
-        ft: reals(),
-        c1x: reals(),
-        c1y: reals(),
-        c2x: reals(),
-        c2y: reals(),
-        sliding: Vec::with_capacity(n),
-    };
-    for c in cs {
-        let o = &c.overlap;
-        m.i.push(c.i);
-        m.j.push(c.j);
-        m.px.push(o.point.x);
-        m.py.push(o.point.y);
-        m.nx.push(o.normal.x);
-        m.ny.push(o.normal.y);
-        m.area.push(o.area);
-        m.delta.push(o.delta);
-        m.xi.push(c.history.xi);
-        m.r#fn.push(c.force.normal);
-        m.ft.push(c.force.tangential);
-        m.c1x.push(o.c1.x);
-        m.c1y.push(o.c1.y);
-        m.c2x.push(o.c2.x);
-        m.c2y.push(o.c2.y);
-        m.sliding.push(c.force.sliding);
+        i: column(cs, |c| c.i),
+        j: column(cs, |c| c.j),
+        px: column(cs, |c| c.overlap.point.x),
+        py: column(cs, |c| c.overlap.point.y),
+        nx: column(cs, |c| c.overlap.normal.x),
+        ny: column(cs, |c| c.overlap.normal.y),
+        area: column(cs, |c| c.overlap.area),
+        delta: column(cs, |c| c.overlap.delta),
+        xi: column(cs, |c| c.history.xi),
+        r#fn: column(cs, |c| c.force.normal),
+        ft: column(cs, |c| c.force.tangential),
+        c1x: column(cs, |c| c.overlap.c1.x),
+        c1y: column(cs, |c| c.overlap.c1.y),
+        c2x: column(cs, |c| c.overlap.c2.x),
+        c2y: column(cs, |c| c.overlap.c2.y),
+        sliding: column(cs, |c| c.force.sliding),
     }
-    m
 }
 
 /// The membrane as it acts now (vertices carried by their particles since the last build).
