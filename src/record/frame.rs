@@ -3,6 +3,7 @@
 
 use prost::Message;
 
+use super::packed::Columns;
 use super::proto;
 
 /// The topics of a polypack recording, each with the one message type it carries
@@ -153,9 +154,9 @@ impl Frame {
     pub fn encoded_len(&self) -> usize {
         match self {
             Frame::Sample(m) => m.encoded_len(),
-            Frame::Particles(m) => m.encoded_len(),
-            Frame::Contacts(m) => m.encoded_len(),
-            Frame::Membrane(m) => m.encoded_len(),
+            Frame::Particles(m) => Columns::Particles(m).encoded_len(),
+            Frame::Contacts(m) => Columns::Contacts(m).encoded_len(),
+            Frame::Membrane(m) => Columns::Membrane(m).encoded_len(),
             Frame::State(m) => m.encoded_len(),
             Frame::Event(m) => m.encoded_len(),
             Frame::Checkpoint(m) => m.encoded_len(),
@@ -167,20 +168,22 @@ impl Frame {
 
     /// Appends the protobuf encoding to `buf`.
     pub fn encode(&self, buf: &mut Vec<u8>) {
-        // Encoding into a Vec cannot run out of room, the only way prost's encode fails.
-        let result = match self {
-            Frame::Sample(m) => m.encode(buf),
-            Frame::Particles(m) => m.encode(buf),
-            Frame::Contacts(m) => m.encode(buf),
-            Frame::Membrane(m) => m.encode(buf),
-            Frame::State(m) => m.encode(buf),
-            Frame::Event(m) => m.encode(buf),
-            Frame::Checkpoint(m) => m.encode(buf),
-            Frame::Probe(m) => m.encode(buf),
-            Frame::Trial(m) => m.encode(buf),
-            Frame::Gap(m) => m.encode(buf),
-        };
-        result.expect("a Vec grows to fit any message");
+        // `encode_raw`, not `encode`: prost's `encode` first computes the encoded length to check
+        // the buffer's room, which a Vec always has; the length of a packed varint field is a
+        // loop over its values, so that would count them twice.
+        match self {
+            Frame::Sample(m) => m.encode_raw(buf),
+            // The messages recorded every step, by the faster encoder of the same bytes.
+            Frame::Particles(m) => Columns::Particles(m).encode(buf),
+            Frame::Contacts(m) => Columns::Contacts(m).encode(buf),
+            Frame::Membrane(m) => Columns::Membrane(m).encode(buf),
+            Frame::State(m) => m.encode_raw(buf),
+            Frame::Event(m) => m.encode_raw(buf),
+            Frame::Checkpoint(m) => m.encode_raw(buf),
+            Frame::Probe(m) => m.encode_raw(buf),
+            Frame::Trial(m) => m.encode_raw(buf),
+            Frame::Gap(m) => m.encode_raw(buf),
+        }
     }
 
     pub fn decode(kind: FrameKind, bytes: &[u8]) -> Result<Frame, prost::DecodeError> {

@@ -18,6 +18,7 @@ mod chunk;
 mod error;
 mod frame;
 mod mcap_out;
+mod packed;
 mod pipeline;
 mod reader;
 pub mod synthetic;
