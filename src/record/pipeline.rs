@@ -293,12 +293,9 @@ pub(crate) type WriterThread = JoinHandle<Result<Written, RecordError>>;
 /// Hands chunks to the pool; the pool hands them to the writer.
 #[derive(Clone)]
 pub(crate) struct Spawner {
-    pool: Arc<rayon::ThreadPool>,
+    to_pool: Sender<Job>,
     to_writer: Sender<ToWriter>,
     shared: Arc<Shared>,
-    compression: Compression,
-    crcs: bool,
-    path: PathBuf,
 }
 
 impl Spawner {
@@ -307,20 +304,8 @@ impl Spawner {
             // The writer has stopped: building the chunk would be wasted.
             return;
         }
-        let to_writer = self.to_writer.clone();
-        let (compression, crcs, path) = (self.compression, self.crcs, self.path.clone());
-        self.pool.spawn_fifo(move || {
-            let built = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                build(job, compression, crcs)
-            }));
-            let message = match built {
-                Ok(Ok(built)) => ToWriter::Chunk(built),
-                Ok(Err(error)) => ToWriter::Failed(RecordError::Write { path, error }),
-                Err(_) => ToWriter::Failed(RecordError::WriterPanicked { path }),
-            };
-            // A closed channel means the writer has already stopped on an error.
-            let _ = to_writer.send(message);
-        });
+        // Every pool thread has ended only if the writer has (a closed channel).
+        let _ = self.to_pool.send(job);
     }
 
     /// Tells the writer that no chunk comes after the `end.chunks` it was given.
@@ -343,11 +328,6 @@ pub(crate) fn start(
     start: FileStart,
     shared: Arc<Shared>,
 ) -> std::io::Result<Threads> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(workers.max(1))
-        .thread_name(|k| format!("polypack-recorder-chunk-{k}"))
-        .build()
-        .map_err(std::io::Error::other)?;
     let (to_writer, from_pool) = std::sync::mpsc::channel();
     let writer = {
         let settings = settings.clone();
@@ -355,6 +335,7 @@ pub(crate) fn start(
         std::thread::Builder::new()
             .name("polypack-recorder-writer".to_owned())
             .spawn(move || {
+                yield_to_the_engine();
                 let result = write_loop(&settings, start, &from_pool, &shared);
                 if result.is_err() {
                     shared.close();
@@ -362,13 +343,50 @@ pub(crate) fn start(
                 result
             })?
     };
+    // The pool: plain threads that sleep on the job channel between chunks. (A rayon pool's idle
+    // threads spin for a while before they sleep, on cores the engine wants.)
+    let (to_pool, jobs) = std::sync::mpsc::channel::<Job>();
+    let jobs = Arc::new(Mutex::new(jobs));
+    for k in 0..workers.max(1) {
+        let (jobs, to_writer) = (Arc::clone(&jobs), to_writer.clone());
+        let (compression, crcs, path) = (
+            settings.compression,
+            settings.chunk_crcs,
+            settings.path.clone(),
+        );
+        std::thread::Builder::new()
+            .name(format!("polypack-recorder-chunk-{k}"))
+            .spawn(move || {
+                yield_to_the_engine();
+                loop {
+                    // The lock is held only while waiting for the next job.
+                    let next = jobs.lock().unwrap_or_else(|e| e.into_inner()).recv();
+                    let Ok(job) = next else {
+                        // Every spawner is gone: the recording is finished.
+                        return;
+                    };
+                    let built = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        build(job, compression, crcs)
+                    }));
+                    let message = match built {
+                        Ok(Ok(built)) => ToWriter::Chunk(built),
+                        Ok(Err(error)) => ToWriter::Failed(RecordError::Write {
+                            path: path.clone(),
+                            error,
+                        }),
+                        Err(_) => {
+                            ToWriter::Failed(RecordError::WriterPanicked { path: path.clone() })
+                        }
+                    };
+                    // A closed channel means the writer has already stopped on an error.
+                    let _ = to_writer.send(message);
+                }
+            })?;
+    }
     let spawner = Spawner {
-        pool: Arc::new(pool),
+        to_pool,
         to_writer,
         shared,
-        compression: settings.compression,
-        crcs: settings.chunk_crcs,
-        path: settings.path.clone(),
     };
     let flusher = match settings.flush_interval {
         None => None,
@@ -387,6 +405,23 @@ pub(crate) fn start(
         writer,
     })
 }
+
+/// Lowers the calling thread's scheduling priority (nice 10, Linux), so that a recorder thread
+/// takes a core from the simulation only when no core is idle. It cannot starve: when the
+/// buffer is full the engine waits for the writer (or drops frames, where the scene says so).
+/// Where thread priorities cannot be set this does nothing.
+fn yield_to_the_engine() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: setpriority only reads its arguments; `who` 0 with PRIO_PROCESS is, on Linux,
+    // the calling thread. A failure (not permitted) leaves the priority as it was.
+    unsafe {
+        libc::setpriority(libc::PRIO_PROCESS, 0, RECORDER_NICE);
+    }
+}
+
+/// The niceness of the recorder's threads (0 is the default, 19 the lowest priority).
+#[cfg(target_os = "linux")]
+const RECORDER_NICE: libc::c_int = 10;
 
 /// Ends every chunk that has been open for `interval` of wall time, so that a crash loses at
 /// most that much of a run that logs slowly.
