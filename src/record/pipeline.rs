@@ -304,7 +304,8 @@ impl Spawner {
             // The writer has stopped: building the chunk would be wasted.
             return;
         }
-        // Every pool thread has ended only if the writer has (a closed channel).
+        // The pool's threads end only once every spawner is gone, so this cannot fail while
+        // `self` exists (unless every one of them died outside its `catch_unwind`).
         let _ = self.to_pool.send(job);
     }
 
