@@ -396,7 +396,10 @@ pub(crate) fn start(
             Some(
                 std::thread::Builder::new()
                     .name("polypack-recorder-flush".to_owned())
-                    .spawn(move || flush_loop(&spawner, interval))?,
+                    .spawn(move || {
+                        yield_to_the_engine();
+                        flush_loop(&spawner, interval)
+                    })?,
             )
         }
     };
