@@ -1,4 +1,4 @@
-//! The engine's one set of math types: f64 throughout (DESIGN.md §6).
+//! The engine's one set of math types: f64 throughout (docs/design.md §6).
 
 /// The scalar type of every physical quantity in the engine.
 pub type Real = f64;

@@ -261,7 +261,7 @@ impl Default for Numerics {
     }
 }
 
-/// When a stage's relaxation has reached equilibrium, or has failed (DESIGN §3).
+/// When a stage's relaxation has reached equilibrium, or has failed (docs/design.md §3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Relaxation {
     /// Relaxed when the largest unbalanced force over the mean contact force is below this...
@@ -393,7 +393,7 @@ impl TopicPolicy {
     }
 }
 
-/// What the recording holds (DESIGN.md §4): one policy per topic. Events are always recorded.
+/// What the recording holds (docs/design.md §4): one policy per topic. Events are always recorded.
 /// And how it is written: compression, chunk size, memory, and what happens when the disk is
 /// slower than the engine (docs/recording.md).
 #[derive(Clone, Debug, PartialEq)]
@@ -451,7 +451,7 @@ pub struct Output {
     pub path: Option<PathBuf>,
 }
 
-/// Bardet's load–unload probe (Sec. III B, DESIGN §3): from the relaxed end state of the stages,
+/// Bardet's load–unload probe (Sec. III B, docs/design.md §3): from the relaxed end state of the stages,
 /// for each direction θ_k = 2πk/n of the (p, q) plane (Eq. (9)) load by dσ = |dσ| θ̂, relax,
 /// unload, relax.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -1,4 +1,4 @@
-//! Boundary loads f = −Σ·N^out (Sec. II B, DESIGN.md §2): a closed membrane under a constant
+//! Boundary loads f = −Σ·N^out (Sec. II B, docs/design.md §2): a closed membrane under a constant
 //! symmetric stress is in equilibrium (zero net force and torque), the top half carries the
 //! vertical load across the sample width, and each load sits on the particle it is applied to.
 

@@ -1,4 +1,4 @@
-//! Strain from the membrane's contour integral (DESIGN.md §3): an affine map applied to the
+//! Strain from the membrane's contour integral (docs/design.md §3): an affine map applied to the
 //! membrane's material points is measured exactly, whether it is applied to the points directly
 //! or comes from moving the particles rigidly.
 

@@ -1,4 +1,4 @@
-//! A third-party client opens what polypack writes (DESIGN §4, §6): Python `mcap` +
+//! A third-party client opens what polypack writes (docs/design.md §4, §6): Python `mcap` +
 //! `mcap-protobuf-support` decode every topic of a recording from its embedded schema alone,
 //! with every chunk compression a scene can choose, and recover the complete chunks of a
 //! truncated one and of a run killed while it recorded.

@@ -1,4 +1,4 @@
-//! The users' example `tools/read_recording.py` (DESIGN §1) reads the golden recording
+//! The users' example `tools/read_recording.py` (docs/design.md §1) reads the golden recording
 //! `recordings/small_biaxial.mcap` with Python `mcap` + `mcap-protobuf-support` + numpy, and its
 //! `--json` numbers are the Rust reader's: frame and particle counts, every time, the sum of all x
 //! positions, per /contacts frame the count, mean |n_y| and relaxed flag, the event kinds. A copy

@@ -1,4 +1,4 @@
-//! `polypack view --save` checked by the real viewer (DESIGN §6): every golden recording, and a
+//! `polypack view --save` checked by the real viewer (docs/design.md §6): every golden recording, and a
 //! truncated copy, converts to an .rrd that `rerun rrd verify` (PyPI `rerun-sdk==0.36.3`, the
 //! crate's version) accepts, with the expected entities and one row per recorded message, read
 //! back with `rerun rrd print`.

@@ -1,4 +1,4 @@
-//! Everything computed from a recording (DESIGN §1), never from the engine: the data path ends
+//! Everything computed from a recording (docs/design.md §1), never from the engine: the data path ends
 //! here. [`replay`] turns recorded messages back into poses, material points and strain
 //! increments; [`envelope`] derives the constitutive results of Sec. IV from a probe's
 //! responses; [`probe`] builds those responses from a recording's `/probe` topic.

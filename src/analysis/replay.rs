@@ -30,7 +30,7 @@ pub fn material_points(m: &proto::Membrane) -> Vec<MaterialPoint> {
 }
 
 /// The average displacement gradient between two recorded particle states, on the material
-/// points of `membrane` (DESIGN.md §3); extension positive, as the engine reports it.
+/// points of `membrane` (docs/design.md §3); extension positive, as the engine reports it.
 pub fn displacement_gradient(
     membrane: &proto::Membrane,
     from: &proto::Particles,

@@ -1,4 +1,4 @@
-//! `polypack view REC.mcap [--save OUT.rrd]`: the recording in the Rerun viewer (DESIGN §6,
+//! `polypack view REC.mcap [--save OUT.rrd]`: the recording in the Rerun viewer (docs/design.md §6,
 //! `polypack::viz`). Without `--save` it spawns `rerun` from PATH. Built only with the `viewer`
 //! feature; without it the command says how to get it.
 

@@ -1,4 +1,4 @@
-//! The membrane segments and the boundary loads they carry (Sec. II B; DESIGN.md §2).
+//! The membrane segments and the boundary loads they carry (Sec. II B; docs/design.md §2).
 //!
 //! Each segment m_a m_{a+1} carries f = −Σ·N^out, with Σ = diag(σ3, σ1) (compression positive;
 //! axis 1 vertical, 3 horizontal) and N^out = rot_cw(m_{a+1} − m_a) its outward normal times its

@@ -1,7 +1,7 @@
 //! The flexible membrane of Sec. II B: the boundary contour of the packing (Fig. 2), the membrane
 //! stretched over it by Åström's bending criterion (Fig. 3), its A- and B-type segments, the
-//! boundary loads f = −Σ·N^out they carry (DESIGN.md §2), and the sample strain measured on the
-//! membrane's material points (DESIGN.md §3).
+//! boundary loads f = −Σ·N^out they carry (docs/design.md §2), and the sample strain measured on the
+//! membrane's material points (docs/design.md §3).
 //!
 //! # Pipeline
 //! 1. [`Contour::walk`] traces the outer boundary of the union of the polygons counter-clockwise
@@ -243,7 +243,7 @@ impl Membrane {
         );
     }
 
-    /// The average displacement gradient (DESIGN.md §3) of the membrane's material points between
+    /// The average displacement gradient (docs/design.md §3) of the membrane's material points between
     /// the particle poses `reference` and `current`: (1/A)∮ u ⊗ n ds over the membrane placed in
     /// the reference state. See [`average_displacement_gradient`].
     pub fn displacement_gradient(

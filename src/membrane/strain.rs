@@ -1,4 +1,4 @@
-//! The strain of the sample from the membrane (DESIGN.md §3): the average displacement gradient
+//! The strain of the sample from the membrane (docs/design.md §3): the average displacement gradient
 //! over the area A enclosed by the membrane, ⟨∂u_i/∂x_j⟩ = (1/A)∮ u_i n_j ds, evaluated on the
 //! membrane's material points in two states of the packing.
 //!

@@ -1,4 +1,4 @@
-//! From a running scene to recorded frames (DESIGN.md §4), and back from a checkpoint.
+//! From a running scene to recorded frames (docs/design.md §4), and back from a checkpoint.
 //!
 //! The engine never sees this: a [`Recording`] observer reads the run after each step and hands
 //! owned protobuf messages to the recorder's thread. A topic whose policy is `off` costs one

@@ -52,7 +52,7 @@ pub fn void_ratio(particles: &Particles, contacts: &[Contact], area: Real) -> Re
     (area - solid) / solid
 }
 
-/// The relaxation measure of DESIGN.md §3: the largest net force on a free particle relative to
+/// The relaxation measure of docs/design.md §3: the largest net force on a free particle relative to
 /// the mean contact force magnitude (∞ without contacts).
 pub fn unbalanced_force_ratio(
     particles: &Particles,

@@ -1,4 +1,4 @@
-//! Bardet's load–unload probe (Sec. III B, DESIGN.md §3): from one relaxed state σ̃ = (p, q),
+//! Bardet's load–unload probe (Sec. III B, docs/design.md §3): from one relaxed state σ̃ = (p, q),
 //! for each direction θ of the stress plane load by dσ̃ = |dσ̃| θ̂ (Eq. (9)), relax and record the
 //! strain increment dε̃; unload back to σ̃, relax and record the remaining (plastic) dε̃^p.
 //!

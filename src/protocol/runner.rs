@@ -1,5 +1,5 @@
 //! Runs a scene's stages: ramp the applied stress linearly over the stage's loading time, then
-//! hold it until the packing relaxes (DESIGN.md §3) or fails.
+//! hold it until the packing relaxes (docs/design.md §3) or fails.
 
 use std::time::{Duration, Instant};
 

@@ -1,4 +1,4 @@
-//! Recordings: one MCAP file per run (DESIGN §4).
+//! Recordings: one MCAP file per run (docs/design.md §4).
 //!
 //! Every message is protobuf (the MCAP protobuf profile): each channel's schema is the
 //! serialized `FileDescriptorSet` of `proto/` with its imports ([`file_descriptor_set`]), the

@@ -1,4 +1,4 @@
-//! Recordings in the Rerun viewer (DESIGN §6): `polypack view REC.mcap`.
+//! Recordings in the Rerun viewer (docs/design.md §6): `polypack view REC.mcap`.
 //!
 //! Rerun opens an MCAP file itself but cannot draw polypack's protobuf messages, so this module
 //! converts them, streaming, into Rerun's 2D archetypes:
