@@ -82,7 +82,7 @@
 //! membrane = "every 250 steps"
 //! state = "every 100 steps"
 //! checkpoint = "relaxed"
-//! compression = "zstd -3"     # "zstd N" (−7 ≤ N ≤ 22, N ≠ 0; "zstd" = "zstd 3") | "lz4" | "none"
+//! compression = "none"       # "zstd N" (−7 ≤ N ≤ 22, N ≠ 0; "zstd" = "zstd 3") | "lz4" | "none"
 //! chunk_kib = 1024            # chunk size before compression, KiB (16 ≤ n ≤ 65536)
 //! buffer_mib = 256            # what the recorder may hold in memory, MiB (≥ 4 chunks, ≤ 65536)
 //! drop_when_behind = []       # topics dropped, not waited for, when the disk is behind:

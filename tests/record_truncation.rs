@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 
 use polypack::record::synthetic::{Synthetic, write_run};
 use polypack::record::{
-    FrameAt, RecordError, Recorder, Recording, RecordingInfo, WriterOptions, topic,
+    Compression, FrameAt, RecordError, Recorder, Recording, RecordingInfo, WriterOptions, topic,
 };
 
 const STAGES: u32 = 50;
@@ -44,7 +44,13 @@ fn fixture() -> Fixture {
         seed: 3,
         extra: BTreeMap::new(),
     };
-    let mut recorder = Recorder::create(&path, &info, WriterOptions::default()).expect("create");
+    // zstd chunks, as the default was when this test was written: a flip inside one is caught by
+    // the decompressor or the CRC (uncompressed chunks only by the CRC).
+    let options = WriterOptions {
+        compression: Compression::Zstd { level: -3 },
+        ..WriterOptions::default()
+    };
+    let mut recorder = Recorder::create(&path, &info, options).expect("create");
     write_run(&mut recorder, &mut Synthetic::new(4, 3, 9), STAGES, 2).expect("log");
     recorder.finish().expect("finish");
     let bytes = std::fs::read(&path).expect("read back");

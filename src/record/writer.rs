@@ -109,11 +109,12 @@ impl Compression {
     /// every spelling means one thing).
     pub const ZSTD_LEVELS: std::ops::RangeInclusive<i32> = -7..=22;
 
-    /// The default: zstd's fast level −3. On recorded frames its files are 1.6 % larger than
-    /// level 1's at 1.7–1.9 times its speed, fast enough to keep up with the engine recording
-    /// every step; level 3 and above write 7–8 % less at a quarter of the speed or less
+    /// The default: uncompressed chunks. Recorded frames are mostly doubles, which zstd's fast
+    /// levels shrink by 7–12 % only. Recording every step of the bundled scene on 2 cores with the
+    /// file on the disk, that cost +36 % over recording off at zstd −3 and +26 % at −7, against
+    /// +20 % uncompressed (paired rounds, 2026-12-18); for archives, `"zstd 19"` takes 27–37 % off
     /// (docs/recording.md has the measurements).
-    pub const DEFAULT: Compression = Compression::Zstd { level: -3 };
+    pub const DEFAULT: Compression = Compression::None;
 
     /// Parses the scene spelling: `"zstd"` (level 3), `"zstd N"`, `"lz4"`, `"none"`.
     pub fn parse(text: &str) -> Option<Compression> {
