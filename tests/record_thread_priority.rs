@@ -8,6 +8,17 @@
 use polypack::record::synthetic::Synthetic;
 use polypack::record::{Recorder, RecordingInfo, WriterOptions, topic};
 
+/// The niceness in a /proc/<pid>/task/<tid>/stat line: field 19 (proc(5)), counted after the
+/// parenthesised name, which may itself hold spaces; state is field 3.
+fn nice_of(stat: &str) -> i64 {
+    let rest = &stat[stat.rfind(')').expect("stat has (comm)") + 2..];
+    rest.split_whitespace()
+        .nth(19 - 3)
+        .expect("field 19")
+        .parse()
+        .expect("a number")
+}
+
 /// Name and niceness of every thread of this process.
 fn threads() -> Vec<(String, i64)> {
     let mut out = Vec::new();
@@ -19,27 +30,13 @@ fn threads() -> Vec<(String, i64)> {
         ) else {
             continue; // the thread ended meanwhile
         };
-        // Fields after the parenthesised name: state is field 3, nice field 19 (proc(5)).
-        let rest = &stat[stat.rfind(')').expect("stat has (comm)") + 2..];
-        let nice: i64 = rest
-            .split_whitespace()
-            .nth(19 - 3)
-            .expect("field 19")
-            .parse()
-            .expect("a number");
-        out.push((comm.trim().to_owned(), nice));
+        out.push((comm.trim().to_owned(), nice_of(&stat)));
     }
     out
 }
 
 fn own_nice() -> i64 {
-    let stat = std::fs::read_to_string("/proc/thread-self/stat").expect("/proc/thread-self/stat");
-    let rest = &stat[stat.rfind(')').expect("stat has (comm)") + 2..];
-    rest.split_whitespace()
-        .nth(19 - 3)
-        .unwrap()
-        .parse()
-        .unwrap()
+    nice_of(&std::fs::read_to_string("/proc/thread-self/stat").expect("/proc/thread-self/stat"))
 }
 
 #[test]
