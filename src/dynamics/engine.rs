@@ -16,8 +16,10 @@ use crate::geometry::{Overlap, overlap};
 use crate::math::{Point, Real, Vector, cross, spin_cross};
 
 use super::energy::EnergyLedger;
+use super::error::{DynamicsError, SnapshotMismatch};
 use super::integrator::{IntegratorKind, IntegratorState};
 use super::particles::Particles;
+use super::timings::{Phase, StepTimings};
 
 /// Numerical settings of the engine.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -95,6 +97,23 @@ struct PairForce {
     force: Vector,
     torque_i: Real,
     torque_j: Real,
+}
+
+/// The energies and powers of one force evaluation, for the ledger.
+#[derive(Clone, Copy, Debug, Default)]
+struct Budget {
+    /// Σ ½ f_n,el² over the contacts.
+    elastic_normal: Real,
+    /// The tangential springs' energy.
+    elastic_tangential: Real,
+    /// The dashpots' power, contacts and boundary damping (positive: dissipated).
+    viscous_power: Real,
+    /// Energy lost to sliding this step.
+    sliding_loss: Real,
+    /// The normal springs' elastic power.
+    elastic_power: Real,
+    /// The external loads' power.
+    external_power: Real,
 }
 
 /// Particles per parallel work item of the per-particle loops.
@@ -177,81 +196,6 @@ impl Loading for Unloaded {
         _: &mut Vec<u32>,
     ) -> Result<(), String> {
         Ok(())
-    }
-}
-
-/// Why a run was stopped.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum DynamicsError {
-    #[error(
-        "step {step} (t = {time:.6e}): {quantity} of particle {particle} is not finite; \
-         likely cause: the time step is too large for k_n and the smallest mass — try \
-         steps_per_period ≥ {suggest}"
-    )]
-    NonFinite {
-        step: u64,
-        time: Real,
-        particle: usize,
-        quantity: &'static str,
-        suggest: Real,
-    },
-    #[error(
-        "step {step} (t = {time:.6e}): overlap of particles {i} and {j} has area {area:.3e}, \
-         {fraction:.3} of the smaller polygon (limit {limit}); likely cause: {cause}"
-    )]
-    OverlapTooLarge {
-        step: u64,
-        time: Real,
-        i: u32,
-        j: u32,
-        area: Real,
-        fraction: Real,
-        limit: Real,
-        cause: String,
-    },
-    #[error(
-        "step {step} (t = {time:.6e}): energy grew by {residual:.3e} without external work \
-         ({relative:.2} of the energy scale {scale:.3e}); likely cause: the time step is too \
-         large for k_n and the smallest mass (particle {particle}) — try steps_per_period ≥ {suggest}"
-    )]
-    EnergyGrowth {
-        step: u64,
-        time: Real,
-        residual: Real,
-        relative: Real,
-        scale: Real,
-        particle: usize,
-        suggest: Real,
-    },
-    #[error("step {step} (t = {time:.6e}): external loading failed: {message}")]
-    Loading {
-        step: u64,
-        time: Real,
-        message: String,
-    },
-}
-
-/// Wall time spent in each part of the step since the engine was made (for benchmarks and the
-/// run summary; reading the clock six times a step costs well under 1 % of a step).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct StepTimings {
-    pub world_vertices: std::time::Duration,
-    pub neighbour_search: std::time::Duration,
-    pub contacts: std::time::Duration,
-    pub accumulation: std::time::Duration,
-    pub external_loads: std::time::Duration,
-    pub integration: std::time::Duration,
-}
-
-impl StepTimings {
-    /// The sum of the parts.
-    pub fn total(&self) -> std::time::Duration {
-        self.world_vertices
-            + self.neighbour_search
-            + self.contacts
-            + self.accumulation
-            + self.external_loads
-            + self.integration
     }
 }
 
@@ -424,28 +368,34 @@ impl Engine {
         }
     }
 
-    /// Continues from `snapshot`, taken from an engine with the same particles and
-    /// configuration. Fails (changing nothing) when the particle count or integrator differ.
-    pub fn restore(&mut self, snapshot: &EngineSnapshot) -> Result<(), String> {
-        let n = self.particles.len();
+    /// Whether `snapshot` can be restored here: taken from an engine with as many particles
+    /// and the same integrator.
+    pub fn check_snapshot(&self, snapshot: &EngineSnapshot) -> Result<(), SnapshotMismatch> {
+        let particles = self.particles.len();
         let lengths = [
             snapshot.position.len(),
             snapshot.angle.len(),
             snapshot.velocity.len(),
             snapshot.omega.len(),
         ];
-        if lengths.iter().any(|&l| l != n) {
-            return Err(format!(
-                "the checkpoint holds {lengths:?} particle values, the scene has {n} particles"
-            ));
+        if lengths.iter().any(|&l| l != particles) {
+            return Err(SnapshotMismatch::Particles { lengths, particles });
         }
         if snapshot.integrator.kind() != self.config.integrator {
-            return Err(format!(
-                "the checkpoint was taken with integrator {}, the scene uses {}",
-                snapshot.integrator.kind(),
-                self.config.integrator
-            ));
+            return Err(SnapshotMismatch::Integrator {
+                snapshot: snapshot.integrator.kind(),
+                scene: self.config.integrator,
+            });
         }
+        Ok(())
+    }
+
+    /// Continues from `snapshot`, taken from an engine with the same particles and
+    /// configuration. Fails (changing nothing) when the particle count or integrator differ,
+    /// with the message of [`check_snapshot`](Self::check_snapshot)'s reason (a caller that
+    /// matches on the reason calls that first).
+    pub fn restore(&mut self, snapshot: &EngineSnapshot) -> Result<(), String> {
+        self.check_snapshot(snapshot).map_err(|e| e.to_string())?;
         self.step = snapshot.step;
         self.time = snapshot.time;
         self.initialized = snapshot.initialized;
@@ -476,30 +426,29 @@ impl Engine {
         &self.timings
     }
 
-    /// Advances the packing by one time step under `loading`.
+    /// Advances the packing by one time step under `loading`: predict, evaluate the forces at
+    /// the predicted state, correct.
     pub fn step(&mut self, loading: &mut dyn Loading) -> Result<(), DynamicsError> {
         if !self.initialized {
-            self.evaluate(loading, 0.0)?;
-            self.integrator.set_acceleration(&self.acc, &self.alpha);
-            self.update_ledger_state();
-            self.ledger.initial = self.ledger.mechanical();
-            // The normal springs hold their ½δ² at the start, whatever work made them.
-            self.ledger.elastic_normal_work = self.ledger.elastic_normal;
-            self.initialized = true;
+            self.initialize(loading)?;
         }
         let dt = self.dt();
-        let t = std::time::Instant::now();
-        self.integrator.predict(&mut self.particles, dt);
-        self.timings.integration += t.elapsed();
+        self.timed(Phase::Integration, |e| e.predict(dt));
         self.time += dt;
         self.step += 1;
         self.evaluate(loading, dt)?;
-        let t = std::time::Instant::now();
-        self.integrator
-            .correct(&mut self.particles, &self.acc, &self.alpha, dt);
+        self.timed(Phase::Integration, |e| e.correct(dt))
+    }
+
+    /// The forces and the ledger of the first state, before the first step.
+    fn initialize(&mut self, loading: &mut dyn Loading) -> Result<(), DynamicsError> {
+        self.evaluate(loading, 0.0)?;
+        self.integrator.set_acceleration(&self.acc, &self.alpha);
         self.update_ledger_state();
-        self.check_state()?;
-        self.timings.integration += t.elapsed();
+        self.ledger.initial = self.ledger.mechanical();
+        // The normal springs hold their ½δ² at the start, whatever work made them.
+        self.ledger.elastic_normal_work = self.ledger.elastic_normal;
+        self.initialized = true;
         Ok(())
     }
 
@@ -535,49 +484,85 @@ impl Engine {
         });
     }
 
+    /// Runs `f` on the engine and adds its wall time to `phase`'s in [`StepTimings`] (also when
+    /// it fails: a failure ends the run).
+    #[inline(always)]
+    fn timed<R>(&mut self, phase: Phase, f: impl FnOnce(&mut Self) -> R) -> R {
+        let started = std::time::Instant::now();
+        let r = f(self);
+        *self.timings.of(phase) += started.elapsed();
+        r
+    }
+
+    /// The predictor: the state advanced by `dt` from its derivatives.
+    fn predict(&mut self, dt: Real) {
+        self.integrator.predict(&mut self.particles, dt);
+    }
+
+    /// The corrector with the accelerations of the predicted state, then the kinetic energy
+    /// and the checks that stop a run gone wrong.
+    fn correct(&mut self, dt: Real) -> Result<(), DynamicsError> {
+        self.integrator
+            .correct(&mut self.particles, &self.acc, &self.alpha, dt);
+        self.update_ledger_state();
+        self.check_state()
+    }
+
     /// Forces at the current (predicted) state; `dt` is the time since the previous evaluation
     /// (0 for the initial one), used for the tangential springs and the ledger's integrals.
     fn evaluate(&mut self, loading: &mut dyn Loading, dt: Real) -> Result<(), DynamicsError> {
-        let t = std::time::Instant::now();
-        self.update_world_vertices();
-        self.timings.world_vertices += t.elapsed();
-        let t = std::time::Instant::now();
-        let rebuilt = self.neighbours.update(
+        self.timed(Phase::WorldVertices, Self::update_world_vertices);
+        let rebuilt = self.timed(Phase::NeighbourSearch, Self::update_neighbours);
+        if rebuilt {
+            self.rebuild_pair_slots();
+        }
+        self.timed(Phase::Contacts, |e| e.evaluate_contacts(dt));
+        let mut budget = self.timed(Phase::Accumulation, |e| {
+            e.gather_contact_forces();
+            let budget = e.contact_budget();
+            e.check_overlaps().map(|()| budget)
+        })?;
+        self.timed(Phase::ExternalLoads, |e| {
+            e.apply_loads(loading, &mut budget)
+        })?;
+        self.update_accelerations();
+        self.book(&budget, dt);
+        Ok(())
+    }
+
+    /// The neighbour list at the new world vertices; whether it was rebuilt.
+    fn update_neighbours(&mut self) -> bool {
+        self.neighbours.update(
             &self.vertices,
             &self.offsets,
             &self.particles.position,
             &self.particles.angle,
             &self.radii,
-        );
-        self.timings.neighbour_search += t.elapsed();
+        )
+    }
 
-        if rebuilt {
-            self.rebuild_pair_slots();
-        }
-
-        let t = std::time::Instant::now();
-        self.evaluate_contacts(dt);
-        self.timings.contacts += t.elapsed();
-
-        let params = self.config.contact;
-        let t = std::time::Instant::now();
-        self.gather_contact_forces();
-        let mut elastic_n = 0.0;
-        let mut elastic_t = 0.0;
-        let mut viscous = 0.0;
-        let mut sliding = 0.0;
-        let mut elastic_power = 0.0;
+    /// The contacts' elastic energies and powers (Eq. (4)), summed in pair order.
+    fn contact_budget(&self) -> Budget {
+        let mut b = Budget::default();
         for c in &self.contacts {
-            elastic_n += 0.5 * c.force.fn_elastic * c.force.fn_elastic;
-            elastic_t += c.force.elastic_energy - 0.5 * c.force.fn_elastic * c.force.fn_elastic;
-            viscous += c.force.viscous_power;
-            elastic_power += c.force.elastic_power;
-            sliding += c.force.sliding_loss;
+            b.elastic_normal += 0.5 * c.force.fn_elastic * c.force.fn_elastic;
+            b.elastic_tangential +=
+                c.force.elastic_energy - 0.5 * c.force.fn_elastic * c.force.fn_elastic;
+            b.viscous_power += c.force.viscous_power;
+            b.elastic_power += c.force.elastic_power;
+            b.sliding_loss += c.force.sliding_loss;
         }
-        self.check_overlaps()?;
-        self.timings.accumulation += t.elapsed();
+        b
+    }
 
-        let t = std::time::Instant::now();
+    /// The external loads of Eq. (3) (the membrane's, Sec. II B) and the boundary damping
+    /// −λγ m v of Eq. (4), added to the contact forces; their powers go to `budget`.
+    fn apply_loads(
+        &mut self,
+        loading: &mut dyn Loading,
+        budget: &mut Budget,
+    ) -> Result<(), DynamicsError> {
+        let params = self.config.contact;
         self.loads.clear();
         self.damped.clear();
         {
@@ -599,36 +584,42 @@ impl Engine {
                 })?;
         }
         let p = &self.particles;
-        let mut external_power = 0.0;
         for l in &self.loads {
             let k = l.particle as usize;
             let r = l.point - p.position[k];
             self.force[k] += l.force;
             self.torque[k] += cross(&r, &l.force);
-            external_power += l.force.dot(&(p.velocity[k] + spin_cross(p.omega[k], &r)));
+            budget.external_power += l.force.dot(&(p.velocity[k] + spin_cross(p.omega[k], &r)));
         }
         let boundary_damping = params.lambda * params.gamma;
         for &k in &self.damped {
             let k = k as usize;
             let f = -p.velocity[k] * (boundary_damping * p.mass[k]);
             self.force[k] += f;
-            viscous -= f.dot(&p.velocity[k]);
+            budget.viscous_power -= f.dot(&p.velocity[k]);
         }
-        self.timings.external_loads += t.elapsed();
+        Ok(())
+    }
 
+    /// Eq. (3) solved for the accelerations: a = f / (λ² m), α = τ / (λ² I).
+    fn update_accelerations(&mut self) {
+        let params = self.config.contact;
+        let p = &self.particles;
         let lambda2 = params.lambda * params.lambda;
         for k in 0..p.len() {
             self.acc[k] = self.force[k] * (p.inv_mass[k] / lambda2);
             self.alpha[k] = self.torque[k] * (p.inv_inertia[k] / lambda2);
         }
+    }
 
-        self.ledger.elastic_normal = elastic_n;
-        self.ledger.elastic_tangential = elastic_t;
-        self.ledger.dissipated_viscous += viscous * dt;
-        self.ledger.dissipated_sliding += sliding;
-        self.ledger.elastic_normal_work += elastic_power * dt;
-        self.ledger.external_work += external_power * dt;
-        Ok(())
+    /// The energies of this evaluation into the ledger, and its powers integrated over `dt`.
+    fn book(&mut self, budget: &Budget, dt: Real) {
+        self.ledger.elastic_normal = budget.elastic_normal;
+        self.ledger.elastic_tangential = budget.elastic_tangential;
+        self.ledger.dissipated_viscous += budget.viscous_power * dt;
+        self.ledger.dissipated_sliding += budget.sliding_loss;
+        self.ledger.elastic_normal_work += budget.elastic_power * dt;
+        self.ledger.external_work += budget.external_power * dt;
     }
 
     /// Gives every candidate pair of the freshly rebuilt neighbour list the history of its

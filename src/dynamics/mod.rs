@@ -3,14 +3,18 @@
 
 pub mod energy;
 pub mod engine;
+pub mod error;
 pub mod integrator;
 pub mod particles;
 pub mod threads;
+pub mod timings;
 
 pub use energy::EnergyLedger;
 pub use engine::{
-    Contact, DEFAULT_STEPS_PER_PERIOD, DynamicsError, Engine, EngineConfig, EngineSnapshot,
-    LoadContext, Loading, PointLoad, StepTimings, Unloaded, stable_steps_per_period,
+    Contact, DEFAULT_STEPS_PER_PERIOD, Engine, EngineConfig, EngineSnapshot, LoadContext, Loading,
+    PointLoad, Unloaded, stable_steps_per_period,
 };
+pub use error::{DynamicsError, SnapshotMismatch};
 pub use integrator::{IntegratorKind, IntegratorState};
 pub use particles::Particles;
+pub use timings::StepTimings;
