@@ -10,6 +10,7 @@ pub mod measure;
 pub mod probe;
 pub mod ramp;
 pub mod runner;
+pub mod stage;
 
 pub use loading::MembraneLoading;
 pub use runner::{

@@ -12,15 +12,13 @@ use crate::record::proto;
 use crate::sample::{Sample, SampleError, SampleSummary};
 use crate::scene::{Scene, Stage};
 
-use super::diagnostic::{KineticCheck, diagnostic, kinetic_rate, localization, particle_kinetic};
+use super::diagnostic::{diagnostic, kinetic_rate, localization, particle_kinetic};
 use super::loading::{FOLLOW_PERIODS, MembraneAtStageStart, MembraneLoading, MembraneReference};
 use super::measure::{
     Mobilization, coordination, love_stress, mobilization, unbalanced_force_ratio, void_ratio,
 };
-
-/// A particle off the membrane at this many consecutive relaxation checks has left the packing:
-/// a contact that opens for a moment during a rearrangement closes again within one or two.
-const DETACHED_CHECKS: usize = 3;
+pub use super::stage::StageCursor;
+use super::stage::{Schedule, StageStep};
 
 /// How a stage ended.
 #[derive(Clone, Debug, PartialEq)]
@@ -149,26 +147,6 @@ impl<F: FnMut(&Progress<'_>)> Observer for OnProgress<F> {
     }
 }
 
-/// Where a stage is: everything the stage loop keeps, so that a checkpoint can capture it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct StageCursor {
-    pub stage: usize,
-    /// Steps taken in this stage.
-    pub n: u64,
-    /// Applied (σ1, σ3)/k_n when the stage began, and its target.
-    pub start: (Real, Real),
-    pub target: (Real, Real),
-    /// Engine step and time when the stage began.
-    pub step0: u64,
-    pub t0: Real,
-    /// (time, largest |strain|) at each relaxation check, for the failure test.
-    pub strain_history: Vec<(Real, Real)>,
-    /// The kinetic energy at every check (ramp and relaxation), for the failure diagnostic.
-    pub kinetic_history: Vec<KineticCheck>,
-    /// Consecutive checks with a particle off the membrane.
-    pub detached_checks: usize,
-}
-
 /// Why a run could not go on (a failed stage is an outcome, not an error).
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
@@ -187,6 +165,21 @@ pub enum RunError {
         #[source]
         source: DynamicsError,
     },
+}
+
+/// When the observer last heard the progress, and the step count then.
+struct ProgressClock {
+    last_report: Instant,
+    last_steps: u64,
+}
+
+impl ProgressClock {
+    fn new(steps: u64) -> Self {
+        ProgressClock {
+            last_report: Instant::now(),
+            last_steps: steps,
+        }
+    }
 }
 
 /// The whole run.
@@ -389,141 +382,106 @@ impl<'s> Run<'s> {
         self.cursor.as_ref()
     }
 
+    /// The cursor of the stage in progress.
+    fn stage_cursor(&mut self) -> &mut StageCursor {
+        self.cursor.as_mut().expect("a stage in progress")
+    }
+
     /// Continues the stage of the current cursor (after `run_stage` set it, or after a resume)
     /// until it relaxes, fails or runs out of time.
     pub fn continue_stage(&mut self, observer: &mut dyn Observer) -> Result<StageReport, RunError> {
-        let k = self.cursor.as_ref().expect("a stage in progress").stage;
-        let stage = &self.scene.stages[k];
-        let relax = &self.scene.numerics.relaxation;
-        let profile = self.scene.numerics.ramp;
         let started = Instant::now();
-        let dt = self.engine.dt();
-        let ramp_steps = (stage.ramp_time / dt).ceil() as u64;
-        let check = relax.check_interval.max(1) as u64;
-        let max_relax_steps = (relax.max_time / dt).ceil() as u64;
-        let mut last_report = Instant::now();
-        let mut last_steps = self.engine.step_count();
-        let mut outcome = None;
-
-        let total_steps = ramp_steps + if stage.relax { max_relax_steps } else { 0 };
-        loop {
-            let c = self.cursor.as_mut().expect("a stage in progress");
-            if c.n >= total_steps {
-                break;
-            }
-            c.n += 1;
-            let n = c.n;
-            let ramping = n <= ramp_steps;
-            let f = if ramping {
-                profile.fraction(n as Real / ramp_steps as Real)
-            } else {
-                1.0
+        let k = self.stage_cursor().stage;
+        let schedule = Schedule::new(
+            &self.scene.stages[k],
+            &self.scene.numerics,
+            self.engine.dt(),
+        );
+        let mut clock = ProgressClock::new(self.engine.step_count());
+        let outcome = loop {
+            let Some(step) = self.stage_cursor().advance(&schedule) else {
+                break None;
             };
-            self.loading.s1 = c.start.0 + (c.target.0 - c.start.0) * f;
-            self.loading.s3 = c.start.1 + (c.target.1 - c.start.1) * f;
+            (self.loading.s1, self.loading.s3) = step.applied;
             self.step(k)?;
             observer.step(self);
+            if !schedule.checks_at(step.n) {
+                continue;
+            }
+            let (m, ended) = self.check(k, &step, &schedule, observer)?;
+            if ended.is_some() {
+                break ended;
+            }
+            self.report_progress(&mut clock, k, &step, &m, observer);
+        };
+        Ok(self.end_stage(outcome, started))
+    }
 
-            if n % check == 0 || n == ramp_steps {
-                if let Some(reason) = observer.halt() {
-                    return Err(RunError::Halted {
-                        stage: k,
-                        name: stage.name.clone(),
-                        reason,
-                    });
-                }
-                let m = self.measure();
-                self.cursor
-                    .as_mut()
-                    .expect("a stage in progress")
-                    .kinetic_history
-                    .push(KineticCheck {
-                        time: m.time,
-                        kinetic: m.ledger.kinetic(),
-                        ramping,
-                    });
-                let strain = m.eps1().abs().max(m.eps3().abs());
-                if strain > relax.strain_cap {
-                    outcome = Some(StageOutcome::Failed {
-                        reason: format!(
-                            "strain {strain:.3} exceeds the cap {} at t = {:.4}",
-                            relax.strain_cap, m.time
-                        ),
-                    });
-                    break;
-                }
-                let detached = self.detached();
-                let c = self.cursor.as_mut().expect("a stage in progress");
-                c.detached_checks = if detached.is_empty() {
-                    0
-                } else {
-                    c.detached_checks + 1
-                };
-                if c.detached_checks >= DETACHED_CHECKS {
-                    outcome = Some(StageOutcome::Failed {
-                        reason: format!(
-                            "particle(s) {detached:?} left the packing (off the membrane since \
-                             t ≈ {:.4}): the sample lost cohesion at its boundary",
-                            m.time - (DETACHED_CHECKS - 1) as Real * check as Real * dt
-                        ),
-                    });
-                    break;
-                }
-                if !ramping {
-                    c.strain_history.push((m.time, strain));
-                    if m.unbalanced < relax.force_tolerance
-                        && m.kinetic_ratio() < relax.kinetic_tolerance
-                    {
-                        outcome = Some(StageOutcome::Relaxed);
-                        break;
-                    }
-                }
-                if last_report.elapsed() >= Duration::from_millis(200) {
-                    let steps = self.engine.step_count() - last_steps;
-                    observer.progress(&Progress {
-                        stage,
-                        index: k,
-                        stages: self.scene.stages.len(),
-                        phase: if ramping { "loading" } else { "relaxing" },
-                        time: m.time,
-                        steps: self.engine.step_count(),
-                        steps_per_second: steps as Real / last_report.elapsed().as_secs_f64(),
-                        kinetic: m.ledger.kinetic(),
-                        applied: m.applied,
-                    });
-                    last_report = Instant::now();
-                    last_steps = self.engine.step_count();
-                }
-            }
+    /// The relaxation check after `step` of stage `k`: stops the run when the observer asks,
+    /// else measures the packing and judges the stage (Some: it ended so).
+    fn check(
+        &mut self,
+        k: usize,
+        step: &StageStep,
+        schedule: &Schedule,
+        observer: &dyn Observer,
+    ) -> Result<(Measurement, Option<StageOutcome>), RunError> {
+        let scene = self.scene;
+        if let Some(reason) = observer.halt() {
+            return Err(RunError::Halted {
+                stage: k,
+                name: scene.stages[k].name.clone(),
+                reason,
+            });
         }
-        let cursor = self.cursor.take().expect("a stage in progress");
-        let outcome = outcome.unwrap_or_else(|| {
-            if !stage.relax {
-                return StageOutcome::Relaxed;
-            }
-            // No equilibrium within the time limit: failed if the strain kept growing over the
-            // last fifth of the relaxation, else merely not relaxed.
-            let h = &cursor.strain_history;
-            let n = h.len();
-            let growing = n >= 5 && {
-                let (a, b) = (h[n - n / 5 - 1].1, h[n - 1].1);
-                b - a > 1e-3 * b.abs().max(1e-9)
-            };
-            if growing {
-                StageOutcome::Failed {
-                    reason: format!(
-                        "no equilibrium within {} t0 while the strain kept growing",
-                        relax.max_time
-                    ),
-                }
-            } else {
-                StageOutcome::NotRelaxed
-            }
+        let m = self.measure();
+        let detached = self.detached();
+        let relax = &scene.numerics.relaxation;
+        let ended = self
+            .stage_cursor()
+            .judge(&m, step.ramping, &detached, relax, schedule);
+        Ok((m, ended))
+    }
+
+    /// Tells the observer how stage `k` goes, about five times a second.
+    fn report_progress(
+        &self,
+        clock: &mut ProgressClock,
+        k: usize,
+        step: &StageStep,
+        m: &Measurement,
+        observer: &mut dyn Observer,
+    ) {
+        if clock.last_report.elapsed() < Duration::from_millis(200) {
+            return;
+        }
+        let steps = self.engine.step_count() - clock.last_steps;
+        observer.progress(&Progress {
+            stage: &self.scene.stages[k],
+            index: k,
+            stages: self.scene.stages.len(),
+            phase: if step.ramping { "loading" } else { "relaxing" },
+            time: m.time,
+            steps: self.engine.step_count(),
+            steps_per_second: steps as Real / clock.last_report.elapsed().as_secs_f64(),
+            kinetic: m.ledger.kinetic(),
+            applied: m.applied,
         });
+        *clock = ProgressClock::new(self.engine.step_count());
+    }
+
+    /// The report of the stage in progress, ended with `outcome` (None: its time ran out), and
+    /// its cursor gone.
+    fn end_stage(&mut self, outcome: Option<StageOutcome>, started: Instant) -> StageReport {
+        let cursor = self.cursor.take().expect("a stage in progress");
+        let scene = self.scene;
+        let stage = &scene.stages[cursor.stage];
+        let outcome = outcome
+            .unwrap_or_else(|| cursor.timeout_outcome(stage.relax, &scene.numerics.relaxation));
         let end = self.measure();
         let diagnostic = self.diagnose(&cursor);
-        Ok(StageReport {
-            index: k,
+        StageReport {
+            index: cursor.stage,
             name: stage.name.clone(),
             target: cursor.target,
             outcome,
@@ -532,7 +490,7 @@ impl<'s> Run<'s> {
             duration: self.engine.time() - cursor.t0,
             end,
             diagnostic,
-        })
+        }
     }
 
     /// The failure diagnostic of the running stage now (after a numerical blow-up, say), from
