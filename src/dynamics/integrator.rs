@@ -46,15 +46,18 @@ impl fmt::Display for IntegratorKind {
     }
 }
 
+/// A name that is none of the integrators'.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown integrator {0:?}; allowed: \"gear5\", \"verlet\"")]
+pub struct UnknownIntegrator(pub String);
+
 impl FromStr for IntegratorKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownIntegrator;
+    fn from_str(s: &str) -> Result<Self, UnknownIntegrator> {
         match s {
             "gear5" => Ok(IntegratorKind::Gear5),
             "verlet" => Ok(IntegratorKind::Verlet),
-            other => Err(format!(
-                "unknown integrator {other:?}; allowed: \"gear5\", \"verlet\""
-            )),
+            other => Err(UnknownIntegrator(other.to_string())),
         }
     }
 }

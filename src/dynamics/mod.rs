@@ -15,6 +15,6 @@ pub use engine::{
     PointLoad, Unloaded, stable_steps_per_period,
 };
 pub use error::{DynamicsError, SnapshotMismatch};
-pub use integrator::{IntegratorKind, IntegratorState};
+pub use integrator::{IntegratorKind, IntegratorState, UnknownIntegrator};
 pub use particles::Particles;
 pub use timings::StepTimings;

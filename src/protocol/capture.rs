@@ -9,7 +9,10 @@ use std::path::Path;
 
 use crate::contact::law::ContactHistory;
 use crate::dynamics::engine::Contact;
-use crate::dynamics::{EnergyLedger, EngineSnapshot, IntegratorState};
+use crate::dynamics::{
+    EnergyLedger, EngineSnapshot, IntegratorKind, IntegratorState, SnapshotMismatch,
+    UnknownIntegrator,
+};
 use crate::math::{Isometry, Point, Real, Vector};
 use crate::membrane::{SegmentKind, split_segment_force};
 use crate::record::proto;
@@ -19,7 +22,7 @@ use crate::record::{
 use crate::scene::{Recording as Policy, Scene};
 use nalgebra::{Complex, Translation2, UnitComplex};
 
-use super::loading::{LoadingState, MembraneAtStageStart};
+use super::loading::{LoadingError, LoadingState, MembraneAtStageStart};
 use super::runner::{Measurement, Observer, Run, StageOutcome, StageReport};
 
 /// The static sample: shapes in their body frames, masses, initial poses.
@@ -310,14 +313,14 @@ fn loading_state_frame(s: &LoadingState) -> proto::MembraneLoadingState {
 }
 
 /// Checkpoint field 23 back as the loading's state.
-fn loading_state_from_frame(m: &proto::MembraneLoadingState) -> Result<LoadingState, String> {
+fn loading_state_from_frame(m: &proto::MembraneLoadingState) -> Result<LoadingState, RestoreError> {
     let n = m.built_x.len();
     if [m.built_y.len(), m.built_cos.len(), m.built_sin.len()] != [n; 3]
         || m.pair_i.len() != m.pair_j.len()
         || [m.sum_x.len(), m.sum_y.len(), m.sum_angle.len()] != [m.sum_x.len(); 3]
         || m.reference_x.len() != m.reference_y.len()
     {
-        return Err("the checkpoint's membrane state has arrays of unequal lengths".into());
+        return Err(RestoreError::MembraneArrays);
     }
     let built_on = (0..n)
         .map(|k| {
@@ -347,45 +350,65 @@ fn loading_state_from_frame(m: &proto::MembraneLoadingState) -> Result<LoadingSt
     })
 }
 
+/// Why a checkpoint cannot be restored: it is incomplete, or of another scene.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RestoreError {
+    #[error("the checkpoint has no particle states")]
+    NoParticles,
+    #[error(transparent)]
+    Integrator(#[from] UnknownIntegrator),
+    #[error("the checkpoint's integrator state has {values} values, {expected} expected")]
+    IntegratorState { values: usize, expected: usize },
+    #[error("the checkpoint's angular state has {values} values, {expected} expected")]
+    AngularState { values: usize, expected: usize },
+    /// Of another packing, or taken with another integrator.
+    #[error(transparent)]
+    Snapshot(#[from] SnapshotMismatch),
+    #[error("the checkpoint's membrane state has arrays of unequal lengths")]
+    MembraneArrays,
+    /// The membrane state does not fit, or its membrane cannot be rebuilt.
+    #[error(transparent)]
+    Membrane(#[from] LoadingError),
+}
+
 /// Puts `run` (made fresh from the same scene) in the state of checkpoint `cp`; returns the
 /// index of the stage to run next.
-pub fn restore_checkpoint(run: &mut Run<'_>, cp: &proto::Checkpoint) -> Result<usize, String> {
+pub fn restore_checkpoint(
+    run: &mut Run<'_>,
+    cp: &proto::Checkpoint,
+) -> Result<usize, RestoreError> {
     let n = run.engine.particles.len();
-    let p = cp
-        .particles
-        .as_ref()
-        .ok_or("the checkpoint has no particle states")?;
-    let kind: crate::dynamics::IntegratorKind = cp.integrator.parse()?;
-    let split = |xs: &[Real], ys: &[Real], parts: usize| -> Result<Vec<Vec<Vector>>, String> {
-        if xs.len() != parts * n || ys.len() != parts * n {
-            return Err(format!(
-                "the checkpoint's integrator state has {} values, {} expected",
-                xs.len(),
-                parts * n
-            ));
-        }
-        Ok((0..parts)
-            .map(|d| {
-                (0..n)
-                    .map(|k| Vector::new(xs[d * n + k], ys[d * n + k]))
-                    .collect()
-            })
-            .collect())
-    };
-    let chunks = |xs: &[Real], parts: usize| -> Result<Vec<Vec<Real>>, String> {
+    let p = cp.particles.as_ref().ok_or(RestoreError::NoParticles)?;
+    let kind: IntegratorKind = cp.integrator.parse()?;
+    let split =
+        |xs: &[Real], ys: &[Real], parts: usize| -> Result<Vec<Vec<Vector>>, RestoreError> {
+            if xs.len() != parts * n || ys.len() != parts * n {
+                return Err(RestoreError::IntegratorState {
+                    values: xs.len(),
+                    expected: parts * n,
+                });
+            }
+            Ok((0..parts)
+                .map(|d| {
+                    (0..n)
+                        .map(|k| Vector::new(xs[d * n + k], ys[d * n + k]))
+                        .collect()
+                })
+                .collect())
+        };
+    let chunks = |xs: &[Real], parts: usize| -> Result<Vec<Vec<Real>>, RestoreError> {
         if xs.len() != parts * n {
-            return Err(format!(
-                "the checkpoint's angular state has {} values, {} expected",
-                xs.len(),
-                parts * n
-            ));
+            return Err(RestoreError::AngularState {
+                values: xs.len(),
+                expected: parts * n,
+            });
         }
         Ok((0..parts)
             .map(|d| xs[d * n..(d + 1) * n].to_vec())
             .collect())
     };
     let integrator = match kind {
-        crate::dynamics::IntegratorKind::Gear5 => {
+        IntegratorKind::Gear5 => {
             let lin = split(&cp.lin_x, &cp.lin_y, 4)?;
             let ang = chunks(&cp.ang, 4)?;
             IntegratorState::Gear5 {
@@ -405,7 +428,7 @@ pub fn restore_checkpoint(run: &mut Run<'_>, cp: &proto::Checkpoint) -> Result<u
                 ang_pred: vec![0.0; n],
             }
         }
-        crate::dynamics::IntegratorKind::Verlet => IntegratorState::Verlet {
+        IntegratorKind::Verlet => IntegratorState::Verlet {
             lin: split(&cp.lin_x, &cp.lin_y, 1)?.remove(0),
             ang: chunks(&cp.ang, 1)?.remove(0),
             v0: vec![Vector::zeros(); n],
@@ -441,7 +464,10 @@ pub fn restore_checkpoint(run: &mut Run<'_>, cp: &proto::Checkpoint) -> Result<u
             .collect(),
         ledger: ledger_from_state(&l, cp.ledger_initial),
     };
-    run.engine.restore(&snapshot)?;
+    run.engine.check_snapshot(&snapshot)?;
+    run.engine
+        .restore(&snapshot)
+        .expect("the snapshot fits the engine: checked above");
     run.loading.s1 = cp.sigma1;
     run.loading.s3 = cp.sigma3;
     match &cp.membrane_state {

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use crate::record::{Frame, RecordError, RecordingStats, proto, topic};
 use crate::scene::Scene;
 
-use super::capture::{self, RecordingObserver};
+use super::capture::{self, RecordingObserver, RestoreError};
 use super::failure::{self, Bisection};
 use super::probe::{self, Base, Direction, ProbeError};
 use super::runner::{Observer, Progress, Run, RunError, RunSummary, StageReport};
@@ -73,8 +73,10 @@ pub enum ExecuteError {
     Run(#[from] RunError),
     #[error(transparent)]
     Probe(#[from] ProbeError),
+    /// The message includes the restore's reason: it is not also a `source`, so that
+    /// [`error_chain`] does not say it twice.
     #[error("cannot resume: {0}")]
-    Resume(String),
+    Resume(RestoreError),
     #[error("recording {}: {source}", path.display())]
     Record {
         path: PathBuf,
@@ -295,4 +297,51 @@ pub fn error_chain(err: &dyn std::error::Error) -> String {
 /// `dir/name`, for callers that build recording paths.
 pub fn recording_path(dir: &Path, scene: &Scene) -> PathBuf {
     dir.join(&scene.recording.file)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::{IntegratorKind, SnapshotMismatch};
+    use crate::protocol::loading::LoadingError;
+
+    #[test]
+    fn a_refused_resume_gives_its_reason_once() {
+        let cases = [
+            (
+                RestoreError::NoParticles,
+                "cannot resume: the checkpoint has no particle states",
+            ),
+            (
+                "rk4".parse::<IntegratorKind>().unwrap_err().into(),
+                "cannot resume: unknown integrator \"rk4\"; allowed: \"gear5\", \"verlet\"",
+            ),
+            (
+                SnapshotMismatch::Integrator {
+                    snapshot: IntegratorKind::Verlet,
+                    scene: IntegratorKind::Gear5,
+                }
+                .into(),
+                "cannot resume: the checkpoint was taken with integrator verlet, the scene uses \
+                 gear5",
+            ),
+            (
+                LoadingError::StateReference {
+                    nodes: 3,
+                    membrane: 4,
+                }
+                .into(),
+                "cannot resume: the membrane state has 3 reference nodes for a membrane of 4",
+            ),
+            (
+                LoadingError::Membrane(crate::membrane::MembraneError::NoParticles).into(),
+                "cannot resume: membrane: no particles: the membrane needs at least one polygon",
+            ),
+        ];
+        for (reason, text) in cases {
+            let err = ExecuteError::Resume(reason);
+            assert_eq!(err.to_string(), text);
+            assert_eq!(error_chain(&err), text);
+        }
+    }
 }

@@ -49,7 +49,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dynamics::{LoadContext, Loading, Particles, PointLoad};
 use crate::math::{Isometry, Point, Real, Vector};
-use crate::membrane::{BoundaryLoad, Membrane, boundary_loads_split, enclosed_area};
+use crate::membrane::{BoundaryLoad, Membrane, MembraneError, boundary_loads_split, enclosed_area};
 
 /// A particle on the membrane that has moved this far (units of ℓ0, at its farthest vertex)
 /// since the configuration the membrane was built on makes the membrane rebuild at once, on the
@@ -129,6 +129,28 @@ pub struct MembraneLoading {
     /// Sums of (x, y, angle) per particle over the steps since the last rebuild, and how many.
     pose_sums: Vec<[Real; 3]>,
     window: u32,
+}
+
+/// Why the membrane could not be built, or a membrane state not restored.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LoadingError {
+    /// The membrane state (from a checkpoint) is of another packing.
+    #[error(
+        "the membrane state has {poses} poses and {window_sums} window sums for {particles} \
+         particles"
+    )]
+    StateParticles {
+        poses: usize,
+        window_sums: usize,
+        particles: usize,
+    },
+    /// The state's reference nodes are not those of the membrane it rebuilds.
+    #[error("the membrane state has {nodes} reference nodes for a membrane of {membrane}")]
+    StateReference { nodes: usize, membrane: usize },
+    /// The message includes the membrane's: it is not also a `source`, so that a chain
+    /// printer does not say it twice.
+    #[error("membrane: {0}")]
+    Membrane(MembraneError),
 }
 
 /// What [`MembraneLoading`] carries from one step to the next, beyond the applied stress: enough
@@ -249,14 +271,14 @@ impl MembraneLoading {
         state: &LoadingState,
         particles: &Particles,
         offsets: &[u32],
-    ) -> Result<(), String> {
+    ) -> Result<(), LoadingError> {
         let n = particles.len();
         if state.built_on.len() != n || state.pose_sums.len() != n {
-            return Err(format!(
-                "the membrane state has {} poses and {} window sums for {n} particles",
-                state.built_on.len(),
-                state.pose_sums.len()
-            ));
+            return Err(LoadingError::StateParticles {
+                poses: state.built_on.len(),
+                window_sums: state.pose_sums.len(),
+                particles: n,
+            });
         }
         self.built_on.clone_from(&state.built_on);
         self.build(particles, offsets, &state.pairs)?;
@@ -266,11 +288,10 @@ impl MembraneLoading {
         if state.reference.len() == self.reference_points.len() {
             self.reference_points.clone_from(&state.reference);
         } else if !state.reference.is_empty() {
-            return Err(format!(
-                "the membrane state has {} reference nodes for a membrane of {}",
-                state.reference.len(),
-                self.reference_points.len()
-            ));
+            return Err(LoadingError::StateReference {
+                nodes: state.reference.len(),
+                membrane: self.reference_points.len(),
+            });
         }
         // Where the membrane is now, for what is measured before the next step.
         self.poses.clear();
@@ -286,7 +307,7 @@ impl MembraneLoading {
         particles: &Particles,
         offsets: &[u32],
         pairs: &[(u32, u32)],
-    ) -> Result<(), String> {
+    ) -> Result<(), LoadingError> {
         self.offsets.clear();
         self.offsets.extend(offsets.iter().map(|&o| o as usize));
         self.built_vertices.clear();
@@ -301,7 +322,7 @@ impl MembraneLoading {
             pairs,
             self.theta_th,
         )
-        .map_err(|e| format!("membrane: {e}"))?;
+        .map_err(LoadingError::Membrane)?;
         m.place(&self.built_on, &mut self.reference_points);
         self.touching = m.touching_particles();
         self.membrane = Some(m);
@@ -381,7 +402,9 @@ impl Loading for MembraneLoading {
                 self.window = 0;
             }
             self.take_mean();
-            self.build(p, ctx.offsets, ctx.pairs)?;
+            // The engine's loading interface carries a message (tests implement it so).
+            self.build(p, ctx.offsets, ctx.pairs)
+                .map_err(|e| e.to_string())?;
             self.rebuilds += 1;
         }
         self.since_build += 1;
@@ -405,5 +428,38 @@ impl Loading for MembraneLoading {
         damped.extend_from_slice(&self.touching);
         self.time_in_membrane += started.elapsed();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_membrane_state_of_another_packing_is_refused_with_its_counts() {
+        let state = LoadingState {
+            built_on: vec![Isometry::identity(); 2],
+            pairs: Vec::new(),
+            since_build: 0,
+            pose_sums: vec![[0.0; 3]; 3],
+            window: 0,
+            reference: Vec::new(),
+        };
+        let mut loading = MembraneLoading::new(0.25 * std::f64::consts::PI, 200);
+        let err = loading
+            .restore(&state, &Particles::new(), &[0])
+            .unwrap_err();
+        assert_eq!(
+            err,
+            LoadingError::StateParticles {
+                poses: 2,
+                window_sums: 3,
+                particles: 0
+            }
+        );
+        assert_eq!(
+            err.to_string(),
+            "the membrane state has 2 poses and 3 window sums for 0 particles"
+        );
     }
 }

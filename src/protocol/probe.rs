@@ -20,8 +20,8 @@ use crate::record::proto;
 use crate::scene::{Probe, Scene, Stage, StageKind};
 
 use super::capture::{
-    checkpoint_frame, contacts_frame, membrane_frame, particles_frame, restore_checkpoint,
-    state_frame_at_end,
+    RestoreError, checkpoint_frame, contacts_frame, membrane_frame, particles_frame,
+    restore_checkpoint, state_frame_at_end,
 };
 use super::runner::{Observer, Run, RunError, StageOutcome, StageReport};
 
@@ -87,8 +87,8 @@ pub enum ProbeError {
         #[source]
         source: RunError,
     },
-    #[error("probe direction {index}: cannot restore the base checkpoint: {message}")]
-    Restore { index: u32, message: String },
+    #[error("probe direction {index}: cannot restore the base checkpoint: {reason}")]
+    Restore { index: u32, reason: RestoreError },
 }
 
 impl Base {
@@ -224,9 +224,9 @@ pub fn run_direction(
         source,
     })?;
     let first =
-        restore_checkpoint(&mut run, &base.checkpoint).map_err(|message| ProbeError::Restore {
+        restore_checkpoint(&mut run, &base.checkpoint).map_err(|reason| ProbeError::Restore {
             index: dir.index,
-            message,
+            reason,
         })?;
     let mut collector = Collector {
         base,
