@@ -10,8 +10,8 @@
 use crate::dynamics::{Particles, stable_steps_per_period};
 use crate::math::Real;
 use crate::protocol::execute::{Options, execute};
-use crate::sample::Sample;
-use crate::scene::Scene;
+use crate::sample::{Sample, SampleError};
+use crate::scene::{Scene, SceneError};
 
 use super::cases::Spec;
 
@@ -74,14 +74,38 @@ pub fn engine_estimate(m_min: Real) -> Real {
     stable_steps_per_period(m_min)
 }
 
+/// Why the limit could not be measured.
+#[derive(Debug, thiserror::Error)]
+pub enum LimitError {
+    /// The bracket's stable end did not run: the bracket is wrong (or the trial scene).
+    #[error("{integrator}: the stable end {stable} steps per period stopped: {message}")]
+    StableEndStopped {
+        integrator: &'static str,
+        stable: Real,
+        /// The trial's error chain.
+        message: String,
+    },
+    /// The bracket's unstable end ran: the bracket is wrong.
+    #[error("{integrator}: the unstable end {unstable} steps per period ran")]
+    UnstableEndRan {
+        integrator: &'static str,
+        unstable: Real,
+    },
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error(transparent)]
+    Sample(#[from] SampleError),
+}
+
 /// The smallest particle mass of a spec's sample.
-pub fn smallest_mass(spec: &Spec) -> Result<Real, String> {
-    let scene = Scene::from_toml_str(&spec.toml(), "<stability>").map_err(|e| e.to_string())?;
-    let sample = Sample::generate(&scene.sample).map_err(|e| e.to_string())?;
+pub fn smallest_mass(spec: &Spec) -> Result<Real, LimitError> {
+    let scene = Scene::from_toml_str(&spec.toml(), "<stability>")?;
+    let sample = Sample::generate(&scene.sample)?;
     Ok(Particles::from_sample(&sample).smallest_mass())
 }
 
-/// Whether the trial at `steps_per_period` runs without an engine error; the error chain if not.
+/// Whether the trial at `steps_per_period` runs without an engine error; the error chain if not
+/// (a message: it is what the report shows of the unstable end, [`DtLimit::unstable_message`]).
 pub fn trial(integrator: &'static str, steps_per_period: Real) -> Result<(), String> {
     let scene = Scene::from_toml_str(&trial_spec(integrator, steps_per_period).toml(), "<trial>")
         .map_err(|e| e.to_string())?;
@@ -99,7 +123,7 @@ pub fn measure(
     mut stable: Real,
     tolerance: Real,
     mut on_trial: impl FnMut(Real, bool),
-) -> Result<DtLimit, String> {
+) -> Result<DtLimit, LimitError> {
     let mut trials = Vec::new();
     let mut run = |s: Real, trials: &mut Vec<(Real, bool)>| {
         let r = trial(integrator, s);
@@ -107,16 +131,19 @@ pub fn measure(
         on_trial(s, r.is_ok());
         r
     };
-    if let Err(e) = run(stable, &mut trials) {
-        return Err(format!(
-            "{integrator}: the stable end {stable} steps per period stopped: {e}"
-        ));
+    if let Err(message) = run(stable, &mut trials) {
+        return Err(LimitError::StableEndStopped {
+            integrator,
+            stable,
+            message,
+        });
     }
     let mut unstable_message = match run(unstable, &mut trials) {
         Ok(()) => {
-            return Err(format!(
-                "{integrator}: the unstable end {unstable} steps per period ran"
-            ));
+            return Err(LimitError::UnstableEndRan {
+                integrator,
+                unstable,
+            });
         }
         Err(e) => e,
     };

@@ -15,5 +15,5 @@ pub mod report;
 pub mod run;
 
 pub use cases::{Case, Expect, Spec, dt_cases, parameter_cases};
-pub use limit::{DtLimit, measure};
+pub use limit::{DtLimit, LimitError, measure};
 pub use run::{CaseResult, Outcome, StageCheck, run_case};
