@@ -8,7 +8,7 @@ use anyhow::Context;
 
 use polypack::protocol::Progress;
 use polypack::scene::Scene;
-use polypack::tradeoff::{self, Knob, TradeoffObserver, Trial, report};
+use polypack::tradeoff::{self, Knob, TradeoffObserver, Trial, TrialError, report};
 
 use super::heartbeat::Heartbeat;
 use crate::cli::TradeoffArgs;
@@ -41,7 +41,7 @@ impl TradeoffObserver for Lines {
             super::heartbeat::describe(p)
         ));
     }
-    fn done(&mut self, index: usize, total: usize, what: &str, result: &Result<Trial, String>) {
+    fn done(&mut self, index: usize, total: usize, what: &str, result: &Result<Trial, TrialError>) {
         if self.quiet {
             return;
         }

@@ -22,7 +22,7 @@ use crate::protocol::{Observer, OnProgress, Progress};
 use crate::sample::Sample;
 use crate::scene::Scene;
 
-use super::trial::{self, Trial};
+use super::trial::{self, Trial, TrialError};
 
 /// What to calibrate toward.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -41,7 +41,7 @@ pub struct Options {
 pub struct Attempt {
     pub lambda: Real,
     pub steps_per_period: Real,
-    pub trial: Result<Trial, String>,
+    pub trial: Result<Trial, TrialError>,
 }
 
 /// One round: the current settings against their halved λ and doubled steps.
@@ -71,7 +71,7 @@ pub struct Calibration {
     /// The scene's own settings, run for the speed-up.
     pub scene_lambda: Real,
     pub scene_steps_per_period: Real,
-    pub scene_trial: Result<Trial, String>,
+    pub scene_trial: Result<Trial, TrialError>,
 }
 
 impl Calibration {
@@ -191,8 +191,7 @@ struct Search<'a, 'o> {
 }
 
 /// What runs one scene: [`trial::run`], or a model of it in tests.
-pub type Runner =
-    dyn Fn(&Scene, Option<&mut dyn Observer>) -> Result<Trial, trial::TrialError> + Sync;
+pub type Runner = dyn Fn(&Scene, Option<&mut dyn Observer>) -> Result<Trial, TrialError> + Sync;
 
 impl Search<'_, '_> {
     /// The index of the run at (λ, s), running it if it has not been.
@@ -210,8 +209,7 @@ impl Search<'_, '_> {
         let trial = (self.runner)(
             &with_settings(self.scene, lambda, steps),
             Some(&mut progress),
-        )
-        .map_err(|e| e.0);
+        );
         let attempt = Attempt {
             lambda,
             steps_per_period: steps,
@@ -369,7 +367,7 @@ mod tests {
     use std::time::Duration;
 
     use super::*;
-    use crate::tradeoff::trial::{StageStrain, TrialError};
+    use crate::tradeoff::trial::StageStrain;
 
     /// A model of the strain response: ε1 = 1 + a λ/λ0 + b / s², the rate error linear in λ
     /// and the integration error second order in dt; unstable (an error) below 4 steps.
@@ -380,7 +378,7 @@ mod tests {
         move |scene: &Scene, _: Option<&mut dyn Observer>| {
             let (lambda, s) = (scene.material.lambda, scene.numerics.steps_per_period);
             if s < 4.0 {
-                return Err(TrialError("step 3: energy grew".into()));
+                return Err(TrialError::Stopped("step 3: energy grew".into()));
             }
             let eps1 = 1.0 + a * lambda / 8e-4 + b / (s * s);
             Ok(Trial {

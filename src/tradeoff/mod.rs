@@ -46,7 +46,7 @@ pub struct Row {
     pub value: String,
     pub is_base: bool,
     pub against: Against,
-    pub trial: Result<Trial, String>,
+    pub trial: Result<Trial, TrialError>,
     pub errors: Errors,
 }
 
@@ -83,7 +83,13 @@ pub trait TradeoffObserver {
     fn start(&mut self, _index: usize, _total: usize, _what: &str) {}
     /// The running trial's progress, about five times a second.
     fn progress(&mut self, _p: &Progress<'_>) {}
-    fn done(&mut self, _index: usize, _total: usize, _what: &str, _result: &Result<Trial, String>) {
+    fn done(
+        &mut self,
+        _index: usize,
+        _total: usize,
+        _what: &str,
+        _result: &Result<Trial, TrialError>,
+    ) {
     }
 }
 
@@ -111,11 +117,11 @@ pub fn run(
         }
     }
     let total = scenes.len();
-    let mut results: Vec<Result<Trial, String>> = Vec::with_capacity(total);
+    let mut results: Vec<Result<Trial, TrialError>> = Vec::with_capacity(total);
     for (k, (scene, what)) in scenes.iter().enumerate() {
         observer.start(k, total, what);
         let mut progress = OnProgress(|p: &Progress<'_>| observer.progress(p));
-        let r = trial::run(scene, Some(&mut progress)).map_err(|e| e.0);
+        let r = trial::run(scene, Some(&mut progress));
         observer.done(k, total, what, &r);
         if k == 0 {
             match &r {
@@ -125,7 +131,7 @@ pub fn run(
                         t.incomplete.clone().unwrap_or_default(),
                     ));
                 }
-                Err(e) => return Err(TradeoffError::Reference(e.clone())),
+                Err(e) => return Err(TradeoffError::Reference(e.to_string())),
             }
         }
         results.push(r);

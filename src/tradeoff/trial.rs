@@ -45,10 +45,24 @@ pub struct Trial {
     pub incomplete: Option<String>,
 }
 
-/// Why a run could not be measured at all.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct TrialError(pub String);
+/// Why a run could not be measured at all. Written to the tradeoff's tables as its message.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TrialError {
+    /// The run stopped: its error with the chain of its sources ([`error_chain`]).
+    #[error("{0}")]
+    Stopped(String),
+    #[error("a failure search is not a tradeoff scene")]
+    FailureSearch,
+    /// The probe's states give no envelope.
+    #[error("{0}")]
+    Envelope(String),
+}
+
+impl Serialize for TrialError {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
 
 /// Runs `scene` without a recording (with the probe's hold stage when it has a probe) and
 /// measures it; `observer` hears the run's stages and progress.
@@ -63,11 +77,9 @@ pub fn run(scene: &Scene, observer: Option<&mut dyn Observer>) -> Result<Trial, 
         observer,
         ..Options::default()
     };
-    let done = execute(&scene, options).map_err(|e| TrialError(error_chain(&e)))?;
+    let done = execute(&scene, options).map_err(|e| TrialError::Stopped(error_chain(&e)))?;
     let wall = started.elapsed();
-    let summary = done
-        .summary
-        .ok_or_else(|| TrialError("a failure search is not a tradeoff scene".into()))?;
+    let summary = done.summary.ok_or(TrialError::FailureSearch)?;
     let particles = (scene.sample.nx * scene.sample.ny) as u64;
     let probe_steps = done.probe.as_deref().map_or(0, branch_steps);
     let steps = summary.steps + probe_steps;
@@ -100,7 +112,7 @@ pub fn run(scene: &Scene, observer: Option<&mut dyn Observer>) -> Result<Trial, 
         .or(done.probe_skipped.clone());
     let (envelope, analysis) = match done.probe.as_deref() {
         Some(states) => {
-            let (env, _) = envelope(states).map_err(|e| TrialError(e.to_string()))?;
+            let (env, _) = envelope(states).map_err(|e| TrialError::Envelope(e.to_string()))?;
             let analysis = env.analyse();
             if incomplete.is_none() && !analysis.incomplete.is_empty() {
                 let (k, why) = &analysis.incomplete[0];
