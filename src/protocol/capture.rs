@@ -341,13 +341,13 @@ fn loading_state_from_frame(m: &proto::MembraneLoadingState) -> Result<LoadingSt
             .map(|k| [m.sum_x[k], m.sum_y[k], m.sum_angle[k]])
             .collect(),
         window: m.window,
-        reference: m
-            .reference_x
-            .iter()
-            .zip(&m.reference_y)
-            .map(|(x, y)| Point::new(*x, *y))
-            .collect(),
+        reference: points(&m.reference_x, &m.reference_y),
     })
+}
+
+/// The points of two coordinate columns (as long as the shorter).
+fn points(xs: &[Real], ys: &[Real]) -> Vec<Point> {
+    xs.iter().zip(ys).map(|(x, y)| Point::new(*x, *y)).collect()
 }
 
 /// Why a checkpoint cannot be restored: it is incomplete, or of another scene.
@@ -440,12 +440,7 @@ pub fn restore_checkpoint(
         step: cp.step,
         time: cp.time,
         initialized: cp.initialized,
-        position: p
-            .x
-            .iter()
-            .zip(&p.y)
-            .map(|(x, y)| Point::new(*x, *y))
-            .collect(),
+        position: points(&p.x, &p.y),
         angle: p.angle.clone(),
         velocity: p
             .vx
