@@ -288,4 +288,20 @@ mod tests {
         // Compliance scales as 1/E: the error is 1 − 1/1.1 in every direction.
         assert!((err - (1.0 - 1.0 / 1.1)).abs() < 1e-9, "{err}");
     }
+
+    #[test]
+    fn a_trial_error_is_written_to_the_tables_as_its_message() {
+        let stopped: Result<(), TrialError> = Err(TrialError::Stopped(
+            "stage 0 (isotropic): energy grew".into(),
+        ));
+        let text: Result<(), String> = Err("stage 0 (isotropic): energy grew".into());
+        assert_eq!(
+            serde_json::to_string(&stopped).unwrap(),
+            serde_json::to_string(&text).unwrap()
+        );
+        assert_eq!(
+            serde_json::to_string(&TrialError::FailureSearch).unwrap(),
+            "\"a failure search is not a tradeoff scene\""
+        );
+    }
 }
