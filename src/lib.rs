@@ -7,6 +7,7 @@
 
 pub mod analysis;
 pub mod contact;
+pub mod csv_table;
 pub mod dynamics;
 pub mod geometry;
 pub mod math;
