@@ -12,6 +12,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use polypack::analysis::failure::Diagnosis;
 use polypack::protocol::execute::{Options, execute};
 use polypack::protocol::probe::Direction;
+use polypack::protocol::report;
 use polypack::protocol::{Observer, Progress, Run, RunSummary, StageOutcome, StageReport};
 use polypack::record::{Recording, proto, topic};
 use polypack::scene::Scene;
@@ -183,7 +184,7 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         let table = summary_table(&scene, summary);
         print!("{table}");
         write("summary.txt", &table)?;
-        write("stages.csv", &stages_csv(&scene, summary))?;
+        write("stages.csv", &report::stages_csv(&scene, summary))?;
     }
     if let Some(states) = &done.probe {
         let text = super::probe::summary(states, &scene, wall)?;
@@ -414,41 +415,4 @@ fn truncate(s: &str, n: usize) -> String {
     } else {
         s.chars().take(n - 1).chain(std::iter::once('…')).collect()
     }
-}
-
-/// One CSV row per stage, stresses in MPa.
-fn stages_csv(scene: &Scene, s: &RunSummary) -> String {
-    let k_n = scene.material.k_n_mpa;
-    let mut t = String::from(
-        "stage,name,outcome,sigma1_mpa,sigma3_mpa,love_sigma1_mpa,love_sigma3_mpa,eps1,eps3,width,height,coordination,void_ratio,unbalanced,kinetic,elastic,dissipated,external_work,steps,sim_time,wall_s\n",
-    );
-    for r in &s.stages {
-        let m = &r.end;
-        let _ = writeln!(
-            t,
-            "{},\"{}\",{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            r.index,
-            r.name.replace('"', "'"),
-            r.outcome.label(),
-            m.applied.0 * k_n,
-            m.applied.1 * k_n,
-            m.love[(1, 1)] * k_n,
-            m.love[(0, 0)] * k_n,
-            m.eps1(),
-            m.eps3(),
-            m.extents.0,
-            m.extents.1,
-            m.coordination,
-            m.void_ratio,
-            m.unbalanced,
-            m.ledger.kinetic(),
-            m.ledger.elastic(),
-            m.ledger.dissipated(),
-            m.ledger.external_work,
-            r.steps,
-            r.duration,
-            r.wall.as_secs_f64()
-        );
-    }
-    t
 }

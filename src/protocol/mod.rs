@@ -9,6 +9,7 @@ pub mod loading;
 pub mod measure;
 pub mod probe;
 pub mod ramp;
+pub mod report;
 pub mod runner;
 
 pub use loading::MembraneLoading;
