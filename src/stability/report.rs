@@ -2,6 +2,9 @@
 
 use std::fmt::Write as _;
 
+use serde::Serialize;
+
+use crate::csv_table::{self, Exp, Fixed};
 use crate::math::Real;
 
 use super::cases::Case;
@@ -123,50 +126,66 @@ pub fn markdown(results: &[(Case, CaseResult)], limits: &[DtLimit], wall: Real) 
     s
 }
 
-fn csv_field(text: &str) -> String {
-    format!("\"{}\"", text.replace('"', "\"\""))
+/// A row of `stability.csv`.
+#[derive(Debug, Default, Serialize)]
+pub struct CaseRow<'a> {
+    case: &'a str,
+    parameter: &'a str,
+    value: &'a str,
+    ci: bool,
+    expected: &'a str,
+    outcome: &'a str,
+    as_expected: bool,
+    love_error_max: Exp,
+    love_bound_min: Exp,
+    ledger_max_abs: Exp,
+    message: String,
+    wall_s: Fixed<3>,
+    steps: u64,
+    time_t0: Exp,
 }
 
 /// One row per case.
+pub fn rows(results: &[(Case, CaseResult)]) -> Vec<CaseRow<'_>> {
+    results
+        .iter()
+        .map(|(c, r)| {
+            let (love, bound, ledger) = match &r.outcome {
+                Outcome::Equilibrium { checks } => (
+                    checks.iter().map(|k| k.love_error).fold(0.0, Real::max),
+                    checks
+                        .iter()
+                        .map(|k| k.love_bound)
+                        .fold(Real::INFINITY, Real::min),
+                    checks.iter().map(|k| k.ledger.abs()).fold(0.0, Real::max),
+                ),
+                _ => (Real::NAN, Real::NAN, Real::NAN),
+            };
+            let message = match &r.outcome {
+                Outcome::Equilibrium { .. } => String::new(),
+                other => detail(other),
+            };
+            CaseRow {
+                case: &c.name,
+                parameter: c.parameter,
+                value: &c.value,
+                ci: c.ci,
+                expected: c.expect.label(),
+                outcome: r.outcome.label(),
+                as_expected: r.outcome.matches(c.expect),
+                love_error_max: Exp(love),
+                love_bound_min: Exp(bound),
+                ledger_max_abs: Exp(ledger),
+                message,
+                wall_s: Fixed(r.wall.as_secs_f64()),
+                steps: r.steps,
+                time_t0: Exp(r.time),
+            }
+        })
+        .collect()
+}
+
+/// `stability.csv`: [`rows`].
 pub fn csv(results: &[(Case, CaseResult)]) -> String {
-    let mut s = String::from(
-        "case,parameter,value,ci,expected,outcome,as_expected,love_error_max,love_bound_min,\
-         ledger_max_abs,message,wall_s,steps,time_t0\n",
-    );
-    for (c, r) in results {
-        let (love, bound, ledger) = match &r.outcome {
-            Outcome::Equilibrium { checks } => (
-                checks.iter().map(|k| k.love_error).fold(0.0, Real::max),
-                checks
-                    .iter()
-                    .map(|k| k.love_bound)
-                    .fold(Real::INFINITY, Real::min),
-                checks.iter().map(|k| k.ledger.abs()).fold(0.0, Real::max),
-            ),
-            _ => (Real::NAN, Real::NAN, Real::NAN),
-        };
-        let message = match &r.outcome {
-            Outcome::Equilibrium { .. } => String::new(),
-            other => detail(other),
-        };
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{:e},{:e},{:e},{},{:.3},{},{:e}",
-            csv_field(&c.name),
-            csv_field(c.parameter),
-            csv_field(&c.value),
-            c.ci,
-            c.expect.label(),
-            r.outcome.label(),
-            r.outcome.matches(c.expect),
-            love,
-            bound,
-            ledger,
-            csv_field(&message),
-            r.wall.as_secs_f64(),
-            r.steps,
-            r.time
-        );
-    }
-    s
+    csv_table::to_string(&rows(results))
 }

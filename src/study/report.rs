@@ -13,6 +13,7 @@ use crate::analysis::failure::{FailureLocalization, P0_MPA, surface};
 use crate::analysis::fit::{self, Fit, scatter};
 use crate::analysis::plot::{self, Chart, Series, Style};
 use crate::analysis::recording::analyse;
+use crate::csv_table::{self, Num};
 use crate::record::proto;
 
 use super::{Plan, StudyError, TaskKind, is_done, task_recording};
@@ -716,64 +717,121 @@ fn figures(
     Ok(out)
 }
 
+/// A row of `probes.csv`: a [`ProbeRow`] with the CSV's column names.
+#[derive(Debug, Default, Serialize)]
+pub struct ProbeCsv<'a> {
+    seed: u64,
+    p_mpa: Num,
+    q_mpa: Num,
+    q_over_p: Num,
+    coordination: Num,
+    damage: Num,
+    #[serde(rename = "E_mpa")]
+    e_mpa: Num,
+    nu: Num,
+    alpha: Num,
+    #[serde(rename = "E_fourier_mpa")]
+    e_fourier_mpa: Num,
+    nu_fourier: Num,
+    alpha_fourier: Num,
+    ellipse_residual: Num,
+    phi_deg: Num,
+    psi_deg: Num,
+    h_mpa: Num,
+    noise_ratio: Num,
+    incomplete: usize,
+    plastic_part: &'a str,
+}
+
+/// `probes.csv`: one row per probe.
+pub fn probes_rows(r: &StudyReport) -> Vec<ProbeCsv<'_>> {
+    r.probes
+        .iter()
+        .map(|p| ProbeCsv {
+            seed: p.seed,
+            p_mpa: Num(p.p),
+            q_mpa: Num(p.q),
+            q_over_p: Num(p.q_over_p),
+            coordination: Num(p.coordination),
+            damage: Num(p.damage),
+            e_mpa: Num(p.e),
+            nu: Num(p.nu),
+            alpha: Num(p.alpha),
+            e_fourier_mpa: Num(p.e_fourier),
+            nu_fourier: Num(p.nu_fourier),
+            alpha_fourier: Num(p.alpha_fourier),
+            ellipse_residual: Num(p.ellipse_residual),
+            phi_deg: Num(p.phi),
+            psi_deg: Num(p.psi),
+            h_mpa: Num(p.h),
+            noise_ratio: Num(p.noise_ratio),
+            incomplete: p.incomplete,
+            plastic_part: &p.plastic_part,
+        })
+        .collect()
+}
+
+/// A row of `failures.csv`: a [`FailureRow`]; a bound not found is an empty field.
+#[derive(Debug, Default, Serialize)]
+pub struct FailureCsv {
+    seed: u64,
+    p_mpa: Num,
+    q_stable_mpa: Option<Num>,
+    q_failed_mpa: Option<Num>,
+    q_c_mpa: Option<Num>,
+}
+
+/// `failures.csv`: one row per failure search.
+pub fn failures_rows(r: &StudyReport) -> Vec<FailureCsv> {
+    r.failures
+        .iter()
+        .map(|f| FailureCsv {
+            seed: f.seed,
+            p_mpa: Num(f.p),
+            q_stable_mpa: f.q_stable.map(Num),
+            q_failed_mpa: f.q_failed.map(Num),
+            q_c_mpa: f.q_c.map(Num),
+        })
+        .collect()
+}
+
+/// A row of `fits.csv`: a [`FitRow`].
+#[derive(Debug, Default, Serialize)]
+pub struct FitCsv<'a> {
+    equation: &'a str,
+    parameter: &'a str,
+    value: Num,
+    std_error: Num,
+    seed_mean: Num,
+    seed_std: Num,
+    seeds: usize,
+}
+
+/// `fits.csv`: one row per fitted parameter.
+pub fn fits_rows(r: &StudyReport) -> Vec<FitCsv<'_>> {
+    r.fits
+        .iter()
+        .map(|f| FitCsv {
+            equation: &f.equation,
+            parameter: &f.parameter,
+            value: Num(f.value),
+            std_error: Num(f.std_error),
+            seed_mean: Num(f.seed_mean),
+            seed_std: Num(f.seed_std),
+            seeds: f.seeds,
+        })
+        .collect()
+}
+
 fn write_tables(r: &StudyReport, dir: &Path) -> Result<(), StudyError> {
     let rd = dir.join("report");
     let put = |name: &str, text: String| -> Result<(), StudyError> {
         let path = rd.join(name);
         std::fs::write(&path, text).map_err(|e| super::io(&path, e))
     };
-    let mut probes = String::from(
-        "seed,p_mpa,q_mpa,q_over_p,coordination,damage,E_mpa,nu,alpha,E_fourier_mpa,nu_fourier,alpha_fourier,ellipse_residual,phi_deg,psi_deg,h_mpa,noise_ratio,incomplete,plastic_part\n",
-    );
-    for p in &r.probes {
-        let _ = writeln!(
-            probes,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            p.seed,
-            p.p,
-            p.q,
-            p.q_over_p,
-            p.coordination,
-            p.damage,
-            p.e,
-            p.nu,
-            p.alpha,
-            p.e_fourier,
-            p.nu_fourier,
-            p.alpha_fourier,
-            p.ellipse_residual,
-            p.phi,
-            p.psi,
-            p.h,
-            p.noise_ratio,
-            p.incomplete,
-            p.plastic_part
-        );
-    }
-    put("probes.csv", probes)?;
-    let show = |x: Option<f64>| x.map_or(String::new(), |v| v.to_string());
-    let mut failures = String::from("seed,p_mpa,q_stable_mpa,q_failed_mpa,q_c_mpa\n");
-    for f in &r.failures {
-        let _ = writeln!(
-            failures,
-            "{},{},{},{},{}",
-            f.seed,
-            f.p,
-            show(f.q_stable),
-            show(f.q_failed),
-            show(f.q_c)
-        );
-    }
-    put("failures.csv", failures)?;
-    let mut fits = String::from("equation,parameter,value,std_error,seed_mean,seed_std,seeds\n");
-    for f in &r.fits {
-        let _ = writeln!(
-            fits,
-            "\"{}\",\"{}\",{},{},{},{},{}",
-            f.equation, f.parameter, f.value, f.std_error, f.seed_mean, f.seed_std, f.seeds
-        );
-    }
-    put("fits.csv", fits)?;
+    put("probes.csv", csv_table::to_string(&probes_rows(r)))?;
+    put("failures.csv", csv_table::to_string(&failures_rows(r)))?;
+    put("fits.csv", csv_table::to_string(&fits_rows(r)))?;
     put(
         "study.json",
         serde_json::to_string_pretty(r).map_err(|e| super::io(&rd, e))?,

@@ -3,6 +3,9 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use serde::Serialize;
+
+use crate::csv_table::{self, Fixed, Sci};
 use crate::math::Real;
 
 use super::pareto::{self, Cost};
@@ -24,10 +27,6 @@ pub fn on_front(rows: &[Row], cost: Cost) -> Vec<bool> {
     out
 }
 
-fn opt(x: Option<Real>) -> String {
-    x.map_or(String::new(), |v| format!("{v:.6e}"))
-}
-
 fn outcome(r: &Row) -> String {
     match &r.trial {
         Ok(t) => t.incomplete.clone().unwrap_or_else(|| "ok".into()),
@@ -35,72 +34,99 @@ fn outcome(r: &Row) -> String {
     }
 }
 
-/// One CSV field, quoted when it holds a comma, quote or newline.
-fn field(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
+/// A row of `tradeoff.csv`: E and h in MPa, angles in degrees; the columns of a run that
+/// stopped are empty.
+#[derive(Debug, Default, Serialize)]
+pub struct SettingRow<'a> {
+    knob: &'a str,
+    setting: &'a str,
+    value: &'a str,
+    is_base: bool,
+    against: &'a str,
+    outcome: String,
+    wall_s: Option<Fixed<3>>,
+    steps: Option<u64>,
+    particle_steps: Option<u64>,
+    love_residual: Option<Sci<6>>,
+    err_envelope: Option<Sci<6>>,
+    err_strain: Option<Sci<6>>,
+    #[serde(rename = "err_E")]
+    err_e: Option<Sci<6>>,
+    err_nu: Option<Sci<6>>,
+    err_alpha: Option<Sci<6>>,
+    err_phi_deg: Option<Sci<6>>,
+    err_psi_deg: Option<Sci<6>>,
+    err_h: Option<Sci<6>>,
+    #[serde(rename = "E_MPa")]
+    e_mpa: Option<Sci<6>>,
+    nu: Option<Sci<6>>,
+    alpha: Option<Sci<6>>,
+    phi_deg: Option<Sci<6>>,
+    psi_deg: Option<Sci<6>>,
+    #[serde(rename = "h_MPa")]
+    h_mpa: Option<Sci<6>>,
+    pareto: bool,
+    pareto_steps: bool,
 }
 
-/// The table as CSV, one row per setting; E and h in MPa (`k_n` in MPa), angles in degrees.
-pub fn csv(t: &Tradeoff, k_n: Real) -> String {
+/// One row per setting (`k_n` in MPa).
+pub fn rows(t: &Tradeoff, k_n: Real) -> Vec<SettingRow<'_>> {
     let front = on_front(&t.rows, Cost::Wall);
     let front_steps = on_front(&t.rows, Cost::ParticleSteps);
-    let mut out = String::from(
-        "knob,setting,value,is_base,against,outcome,wall_s,steps,particle_steps,love_residual,\
-         err_envelope,err_strain,err_E,err_nu,err_alpha,err_phi_deg,err_psi_deg,err_h,\
-         E_MPa,nu,alpha,phi_deg,psi_deg,h_MPa,pareto,pareto_steps\n",
-    );
-    for ((r, &f), &fs) in t.rows.iter().zip(&front).zip(&front_steps) {
-        let tr = r.trial.as_ref().ok();
-        let el = tr
-            .and_then(|t| t.analysis.as_ref())
-            .and_then(|a| a.elastic.as_ref())
-            .map(|e| e.least_squares);
-        let pl = tr
-            .and_then(|t| t.analysis.as_ref())
-            .and_then(|a| a.plastic.as_ref());
-        let e = &r.errors;
-        let cells = [
-            r.knob.map_or("reference".into(), |k| k.name().to_string()),
-            r.label.clone(),
-            r.value.clone(),
-            r.is_base.to_string(),
-            match r.against {
-                Against::Reference => "reference",
-                Against::LargestSample => "largest_sample",
-                Against::Itself => "itself",
+    let sci = |x: Option<Real>| x.map(Sci);
+    t.rows
+        .iter()
+        .zip(&front)
+        .zip(&front_steps)
+        .map(|((r, &f), &fs)| {
+            let tr = r.trial.as_ref().ok();
+            let el = tr
+                .and_then(|t| t.analysis.as_ref())
+                .and_then(|a| a.elastic.as_ref())
+                .map(|e| e.least_squares);
+            let pl = tr
+                .and_then(|t| t.analysis.as_ref())
+                .and_then(|a| a.plastic.as_ref());
+            let e = &r.errors;
+            SettingRow {
+                knob: r.knob.map_or("reference", |k| k.name()),
+                setting: &r.label,
+                value: &r.value,
+                is_base: r.is_base,
+                against: match r.against {
+                    Against::Reference => "reference",
+                    Against::LargestSample => "largest_sample",
+                    Against::Itself => "itself",
+                },
+                outcome: outcome(r),
+                wall_s: tr.map(|t| Fixed(t.wall.as_secs_f64())),
+                steps: tr.map(|t| t.steps),
+                particle_steps: tr.map(|t| t.particle_steps),
+                love_residual: sci(tr.map(|t| t.love_residual)),
+                err_envelope: sci(e.envelope),
+                err_strain: sci(e.strain),
+                err_e: sci(e.e),
+                err_nu: sci(e.nu),
+                err_alpha: sci(e.alpha),
+                err_phi_deg: sci(e.phi_deg),
+                err_psi_deg: sci(e.psi_deg),
+                err_h: sci(e.h),
+                e_mpa: sci(el.map(|x| x.e * k_n)),
+                nu: sci(el.map(|x| x.nu)),
+                alpha: sci(el.map(|x| x.alpha)),
+                phi_deg: sci(pl.map(|p| p.phi.to_degrees())),
+                psi_deg: sci(pl.map(|p| p.psi.to_degrees())),
+                h_mpa: sci(pl.map(|p| p.h * k_n)),
+                pareto: f,
+                pareto_steps: fs,
             }
-            .to_string(),
-            outcome(r),
-            tr.map_or(String::new(), |t| format!("{:.3}", t.wall.as_secs_f64())),
-            tr.map_or(String::new(), |t| t.steps.to_string()),
-            tr.map_or(String::new(), |t| t.particle_steps.to_string()),
-            opt(tr.map(|t| t.love_residual)),
-            opt(e.envelope),
-            opt(e.strain),
-            opt(e.e),
-            opt(e.nu),
-            opt(e.alpha),
-            opt(e.phi_deg),
-            opt(e.psi_deg),
-            opt(e.h),
-            opt(el.map(|x| x.e * k_n)),
-            opt(el.map(|x| x.nu)),
-            opt(el.map(|x| x.alpha)),
-            opt(pl.map(|p| p.phi.to_degrees())),
-            opt(pl.map(|p| p.psi.to_degrees())),
-            opt(pl.map(|p| p.h * k_n)),
-            f.to_string(),
-            fs.to_string(),
-        ];
-        let line: Vec<String> = cells.iter().map(|c| field(c)).collect();
-        out.push_str(&line.join(","));
-        out.push('\n');
-    }
-    out
+        })
+        .collect()
+}
+
+/// `tradeoff.csv`: [`rows`].
+pub fn csv(t: &Tradeoff, k_n: Real) -> String {
+    csv_table::to_string(&rows(t, k_n))
 }
 
 fn pct(x: Option<Real>) -> String {
