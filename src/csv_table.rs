@@ -41,6 +41,11 @@ pub fn to_string<R: Serialize + Default>(rows: &[R]) -> String {
     String::from_utf8(bytes).expect("UTF-8 fields make UTF-8 CSV")
 }
 
+/// [`to_string`], or None without rows: for a table written only when it has some.
+pub fn unless_empty<R: Serialize + Default>(rows: &[R]) -> Option<String> {
+    (!rows.is_empty()).then(|| to_string(rows))
+}
+
 /// A number as `{}` prints it: the shortest decimal that reads back to the same `f64`, without
 /// an exponent (`0.000004187799114581023`, `212.77899713541893`, `0.5`, `3`), and `NaN`, `inf`,
 /// `-inf`, `-0`.

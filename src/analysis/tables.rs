@@ -175,8 +175,7 @@ impl FrictionHead<'_> {
 
 /// `friction.csv`: [`friction_rows`] (None without any).
 pub fn friction_csv(a: &RecordingAnalysis) -> Option<String> {
-    let rows = friction_rows(a);
-    (!rows.is_empty()).then(|| csv_table::to_string(&rows))
+    csv_table::unless_empty(&friction_rows(a))
 }
 
 /// A row of `envelope.csv`.
@@ -394,8 +393,7 @@ pub fn failure_trials_rows(a: &RecordingAnalysis) -> Vec<FailureTrialRow<'_>> {
 
 /// `failure_trials.csv`: [`failure_trials_rows`] (None without trials).
 pub fn failure_trials_csv(a: &RecordingAnalysis) -> Option<String> {
-    let rows = failure_trials_rows(a);
-    (!rows.is_empty()).then(|| csv_table::to_string(&rows))
+    csv_table::unless_empty(&failure_trials_rows(a))
 }
 
 /// The columns of a `stage_diagnoses.csv` row before its diagnostic.
@@ -430,8 +428,7 @@ pub fn stage_diagnoses_rows(a: &RecordingAnalysis) -> Vec<StageDiagnosisRow<'_>>
 
 /// `stage_diagnoses.csv`: [`stage_diagnoses_rows`] (None without any).
 pub fn stage_diagnoses_csv(a: &RecordingAnalysis) -> Option<String> {
-    let rows = stage_diagnoses_rows(a);
-    (!rows.is_empty()).then(|| csv_table::to_string(&rows))
+    csv_table::unless_empty(&stage_diagnoses_rows(a))
 }
 
 /// How far the replayed values are from the live ones, over every state that could be replayed.
