@@ -3,9 +3,11 @@
 mod overlap;
 pub mod parry_bridge;
 mod polygon;
+mod tolerance;
 
 pub use overlap::{Overlap, intersection_polygon, overlap};
 pub use polygon::{Aabb, ConvexPolygon, MAX_VERTICES, area_centroid};
+pub use tolerance::{Tolerance, coordinate_scale};
 
 /// What can be wrong with a polygon handed to the geometry.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]

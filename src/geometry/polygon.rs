@@ -2,7 +2,7 @@
 
 use crate::math::{Isometry, Point, Real, Vector, cross};
 
-use super::GeometryError;
+use super::{GeometryError, Tolerance};
 
 /// Largest vertex count a polygon may have. Voronoi cells of the lattice sample have 3–10; the
 /// overlap kernel keeps per-polygon scratch on the stack with this capacity.
@@ -36,6 +36,13 @@ impl Aabb {
             && other.mins.x <= self.maxs.x
             && self.mins.y <= other.maxs.y
             && other.mins.y <= self.maxs.y
+    }
+
+    /// The length of the diagonal: the polygon size that tolerances scale with
+    /// ([`Tolerance`](super::Tolerance)).
+    #[inline]
+    pub fn diagonal(&self) -> Real {
+        (self.maxs - self.mins).norm()
     }
 
     /// The box grown by `margin` on every side.
@@ -80,6 +87,7 @@ impl ConvexPolygon {
     /// Builds the polygon from vertices given counter-clockwise in world coordinates and returns
     /// it with the world position of its centroid (the body origin). Consecutive duplicate or
     /// collinear vertices are removed first (a Voronoi cell clipped to the box may have them).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // deliberate: a NaN must fail the test
     pub fn from_world_vertices(points: &[Point]) -> Result<(Self, Point), GeometryError> {
         let cleaned = remove_degenerate_vertices(points);
         let n = cleaned.len();
@@ -187,17 +195,18 @@ fn polar_moment(vertices: &[Point]) -> Real {
     j / 12.0
 }
 
-/// Drops vertices that repeat their predecessor or lie on the segment between their neighbours,
-/// relative to the polygon's size (1e-12 of its extent), so that edges have a direction.
+/// Distance, relative to the polygon's size (its bounding-box diagonal), within which a vertex
+/// repeats its predecessor or lies on the segment between its neighbours.
+const VERTEX_TOLERANCE: Tolerance = Tolerance::relative(1e-12);
+
+/// Drops vertices that repeat their predecessor or lie on the segment between their neighbours
+/// (within [`VERTEX_TOLERANCE`]), so that edges have a direction.
 fn remove_degenerate_vertices(points: &[Point]) -> Vec<Point> {
     if points.len() < 3 {
         return points.to_vec();
     }
-    let scale = {
-        let b = Aabb::from_points(points);
-        (b.maxs - b.mins).norm().max(Real::MIN_POSITIVE)
-    };
-    let tol = 1e-12 * scale;
+    let scale = Aabb::from_points(points).diagonal().max(Real::MIN_POSITIVE);
+    let tol = VERTEX_TOLERANCE.at(scale);
     let mut pts: Vec<Point> = Vec::with_capacity(points.len());
     for p in points {
         if pts.last().is_none_or(|q| (p - q).norm() > tol) {
@@ -270,22 +279,13 @@ mod tests {
             ConvexPolygon::from_world_vertices(&cw),
             Err(GeometryError::NotCounterClockwise { .. })
         ));
-        let dart = [
-            Point::new(0.0, 0.0),
-            Point::new(2.0, 0.0),
-            Point::new(0.5, 0.5),
-            Point::new(0.0, 2.0),
-        ];
-        assert!(matches!(
-            ConvexPolygon::from_world_vertices(&dart),
-            Err(GeometryError::NotConvex { .. })
-        ));
-        let line = [
-            Point::new(0.0, 0.0),
-            Point::new(1.0, 0.0),
-            Point::new(2.0, 0.0),
-        ];
-        assert!(ConvexPolygon::from_world_vertices(&line).is_err());
+        let from = |xy: &[(Real, Real)]| {
+            let points: Vec<Point> = xy.iter().map(|&(x, y)| Point::new(x, y)).collect();
+            ConvexPolygon::from_world_vertices(&points)
+        };
+        let dart = from(&[(0.0, 0.0), (2.0, 0.0), (0.5, 0.5), (0.0, 2.0)]);
+        assert!(matches!(dart, Err(GeometryError::NotConvex { .. })));
+        assert!(from(&[(0.0, 0.0), (1.0, 0.0), (2.0, 0.0)]).is_err());
     }
 
     #[test]
