@@ -3,10 +3,12 @@
 mod overlap;
 pub mod parry_bridge;
 mod polygon;
+mod polygons;
 mod tolerance;
 
 pub use overlap::{Overlap, intersection_polygon, overlap};
 pub use polygon::{Aabb, ConvexPolygon, MAX_VERTICES, area_centroid};
+pub use polygons::{Polygons, PolygonsError, PolygonsView};
 pub use tolerance::{Tolerance, coordinate_scale};
 
 /// What can be wrong with a polygon handed to the geometry.
