@@ -4,6 +4,7 @@ mod overlap;
 pub mod parry_bridge;
 mod polygon;
 mod polygons;
+pub mod predicates;
 mod tolerance;
 
 pub use overlap::{Overlap, intersection_polygon, overlap};
