@@ -67,7 +67,7 @@ pub const DEFAULT_STEPS_PER_PERIOD: Real = 20.0;
 ///   after n steps of a load applied to a packing at rest the residual is 1/n of the energy, so
 ///   a stage whose load jumps in one step reads ½ at its second step;
 /// - a contact whose chord is at the floor √a/4 (a needle-shaped sliver between two nearly
-///   coincident edges of the tiling, see geometry/overlap.rs) holds ½δ² = 8a, not the work its
+///   coincident edges of the tiling, see geometry/overlap/mod.rs) holds ½δ² = 8a, not the work its
 ///   force did; it lasts one step. On the 10 × 10 sample of seed 1 compressed to 0.2 MPa one
 ///   such contact of area 2.7e-13 held 2.19e-12 at step 4, when the packing's energy was
 ///   2e-15, and the run stopped there before this count existed.

@@ -1,4 +1,6 @@
-//! Convex polygons and the overlap of two of them (Sec. II A, Fig. 1).
+//! Convex polygons and the overlap of two of them (Sec. II A, Fig. 1), the flat polygon arrays
+//! the engine passes around, and the predicates and tolerance policy that every part of the
+//! program that compares positions on polygons shares.
 
 mod overlap;
 pub mod parry_bridge;
