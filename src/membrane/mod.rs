@@ -38,6 +38,7 @@ pub use strain::{
     material_displacement_gradient,
 };
 
+use crate::geometry::{PolygonsError, PolygonsView};
 use crate::math::{Isometry, Point, Real};
 
 /// Table I: the threshold bending angle θ_th = 0.25π.
@@ -49,20 +50,11 @@ pub const DEFAULT_THETA_TH: Real = 0.25 * std::f64::consts::PI;
 pub enum MembraneError {
     #[error("no particles: the membrane needs at least one polygon")]
     NoParticles,
-    #[error(
-        "vertex offsets must have one entry per particle plus one ({expected} for {particles} \
-         particles), start at 0, never decrease and end at the vertex count {vertices}; got \
-         {got} entries ({problem})"
-    )]
-    BadOffsets {
-        particles: usize,
-        expected: usize,
-        got: usize,
-        vertices: usize,
-        problem: &'static str,
-    },
-    #[error("particle {particle} has {count} vertices; a polygon needs at least 3")]
-    TooFewVertices { particle: u32, count: usize },
+    /// The flat vertex array and its offsets are not polygons.
+    #[error(transparent)]
+    Polygons(#[from] PolygonsError),
+    #[error("{poses} poses for {particles} particles: the membrane needs one pose per particle")]
+    PoseCount { poses: usize, particles: usize },
     #[error("particle {particle} has a non-finite vertex {vertex} at ({x}, {y}): did it fly away?")]
     NonFiniteVertex {
         particle: u32,
@@ -133,7 +125,8 @@ impl Membrane {
     /// Walks the boundary contour and stretches the membrane over it (Sec. II B, Figs. 2–3).
     ///
     /// - `vertices`, `offsets`: world vertices of every polygon, counter-clockwise; particle `k`
-    ///   owns `vertices[offsets[k]..offsets[k + 1]]`.
+    ///   owns `vertices[offsets[k]..offsets[k + 1]]` (checked as a [`PolygonsView`]; with one
+    ///   already at hand, [`from_polygons`](Self::from_polygons)).
     /// - `world_from_body`: each particle's pose, used only to express contour points in body
     ///   frames (their material points).
     /// - `pairs`: candidate neighbour pairs `(i, j)`, e.g. those whose bounding boxes touch; a pair
@@ -152,11 +145,23 @@ impl Membrane {
         pairs: &[(u32, u32)],
         theta_th: Real,
     ) -> Result<Membrane, MembraneError> {
+        let polygons = PolygonsView::new(vertices, offsets)?;
+        Self::from_polygons(polygons, world_from_body, pairs, theta_th)
+    }
+
+    /// [`build`](Self::build) on polygons already put together (the engine's world vertices, or
+    /// the same polygons at other poses, [`PolygonsView::with_vertices`]).
+    pub fn from_polygons(
+        polygons: PolygonsView<'_>,
+        world_from_body: &[Isometry],
+        pairs: &[(u32, u32)],
+        theta_th: Real,
+    ) -> Result<Membrane, MembraneError> {
         if !(theta_th.is_finite() && (0.0..=std::f64::consts::PI).contains(&theta_th)) {
             return Err(MembraneError::BadThreshold(theta_th));
         }
         let contour =
-            Contour::walk_wrapping(vertices, offsets, world_from_body, pairs, MAX_WRAPPED_GAP)?;
+            Contour::from_polygons(polygons, world_from_body, pairs, Some(MAX_WRAPPED_GAP))?;
         let positions: Vec<Point> = contour.points().iter().map(|c| c.pos).collect();
         let vertices = membrane_vertices(&positions, theta_th, contour.tolerance()).ok_or(
             MembraneError::DegenerateContour {
