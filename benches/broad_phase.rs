@@ -6,7 +6,7 @@ use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use polypack::contact::NeighbourList;
-use polypack::geometry::ConvexPolygon;
+use polypack::geometry::{ConvexPolygon, Polygons};
 use polypack::math::{Isometry, Point, Real, Vector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -17,8 +17,7 @@ const SKIN: Real = 0.1;
 const JITTER: Real = 0.02;
 
 struct Lattice {
-    vertices: Vec<Point>,
-    offsets: Vec<u32>,
+    polygons: Polygons,
     positions: Vec<Point>,
     angles: Vec<Real>,
     radii: Vec<Real>,
@@ -33,9 +32,9 @@ fn lattice(side: usize) -> Lattice {
     ])
     .unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(side as u64);
+    let (mut vertices, mut offsets) = (Vec::new(), vec![0]);
     let mut l = Lattice {
-        vertices: Vec::new(),
-        offsets: vec![0],
+        polygons: Polygons::default(),
         positions: Vec::new(),
         angles: Vec::new(),
         radii: Vec::new(),
@@ -48,34 +47,39 @@ fn lattice(side: usize) -> Lattice {
                     rng.random_range(-JITTER..JITTER),
                 );
             let a = rng.random_range(-JITTER..JITTER);
-            l.vertices
-                .extend(square.world_vertices(&Isometry::new(c.coords, a)));
-            l.offsets.push(l.vertices.len() as u32);
+            vertices.extend(square.world_vertices(&Isometry::new(c.coords, a)));
+            offsets.push(vertices.len());
             l.positions.push(c);
             l.angles.push(a);
             l.radii.push(square.radius());
         }
     }
+    l.polygons = Polygons::new(vertices, offsets).expect("squares");
     l
 }
 
 fn update(list: &mut NeighbourList, l: &Lattice) -> bool {
     list.update(
-        black_box(&l.vertices),
-        &l.offsets,
+        black_box(l.polygons.view()),
         black_box(&l.positions),
         &l.angles,
         &l.radii,
     )
 }
 
+/// The lattice of `side` × `side` squares, its neighbour list after a first build (the timed
+/// rebuilds reuse its allocations), and the particle count.
+fn warm(side: usize) -> (Lattice, NeighbourList, usize) {
+    let l = lattice(side);
+    let mut list = NeighbourList::new(SKIN);
+    update(&mut list, &l);
+    (l, list, side * side)
+}
+
 fn rebuild(c: &mut Criterion) {
     let mut group = c.benchmark_group("broad_phase_rebuild");
     for side in SIDES {
-        let l = lattice(side);
-        let n = side * side;
-        let mut list = NeighbourList::new(SKIN);
-        update(&mut list, &l); // warm: the timed rebuilds reuse the allocations
+        let (l, mut list, n) = warm(side);
         // Interior squares have 8 neighbours, so about 4 pairs each.
         assert!(list.pairs().len() >= 4 * (side - 1) * (side - 1));
         group.throughput(Throughput::Elements(n as u64));
@@ -93,10 +97,7 @@ fn rebuild(c: &mut Criterion) {
 fn skip(c: &mut Criterion) {
     let mut group = c.benchmark_group("broad_phase_no_rebuild");
     for side in SIDES {
-        let l = lattice(side);
-        let n = side * side;
-        let mut list = NeighbourList::new(SKIN);
-        update(&mut list, &l);
+        let (l, mut list, n) = warm(side);
         group.throughput(Throughput::Elements(n as u64));
         group.bench_with_input(BenchmarkId::from_parameter(n), &l, |b, l| {
             b.iter(|| assert!(!update(&mut list, l)))

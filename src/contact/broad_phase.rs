@@ -17,7 +17,7 @@
 //! cells than that (a particle flung far away), the grid wraps around — cell (cx, cy) is stored in
 //! bucket (cx mod nx, cy mod ny) — which merges distant cells but never loses a pair.
 
-use crate::geometry::Aabb;
+use crate::geometry::{Aabb, PolygonsView};
 use crate::math::{Point, Real, Vector};
 
 /// Relative allowance for round-off in the caller's vertex positions and in the move test,
@@ -123,13 +123,12 @@ impl NeighbourList {
 
     /// Brings the list up to date with the current configuration; returns whether it rebuilt.
     ///
-    /// `vertices` are the world vertices of all particles, particle `k` owning
-    /// `vertices[offsets[k]..offsets[k + 1]]` (`offsets.len() = n + 1`); `positions` are the
+    /// `polygons` are the world vertices of all particles; `positions` are the
     /// centroids, `angles` the orientations, and `radii` bound the distance from centroid to
     /// vertex. The list is rebuilt on the first call, after [`invalidate`](Self::invalidate), when
     /// `n` changed, or when some particle has moved since the last rebuild by more than `skin/2`,
     /// measured conservatively as |Δx| + r·|Δθ| (an angle that wraps by 2π only costs a spurious
-    /// rebuild). Otherwise only that O(n) test runs and `vertices` are not read.
+    /// rebuild). Otherwise only that O(n) test runs and `polygons` are not read.
     ///
     /// Afterwards [`pairs`](Self::pairs) holds every pair whose current exact boxes intersect.
     ///
@@ -138,25 +137,23 @@ impl NeighbourList {
     /// detecting the blow-up is left to the caller's own finiteness check.
     ///
     /// # Panics
-    /// If the slice lengths disagree, `offsets` does not index `vertices` in non-decreasing order,
-    /// or a particle owns no vertex.
+    /// If the slice lengths disagree with the number of polygons.
     pub fn update(
         &mut self,
-        vertices: &[Point],
-        offsets: &[u32],
+        polygons: PolygonsView<'_>,
         positions: &[Point],
         angles: &[Real],
         radii: &[Real],
     ) -> bool {
         let n = positions.len();
-        assert_eq!(offsets.len(), n + 1, "offsets must have n + 1 entries");
+        assert_eq!(polygons.len(), n, "one polygon per particle");
         assert_eq!(angles.len(), n, "one angle per particle");
         assert_eq!(radii.len(), n, "one radius per particle");
         if self.stale
             || self.ref_positions.len() != n
             || self.moved_too_far(positions, angles, radii)
         {
-            self.rebuild(vertices, offsets, positions, angles, radii);
+            self.rebuild(polygons, positions, angles, radii);
             true
         } else {
             false
@@ -199,8 +196,7 @@ impl NeighbourList {
 
     fn rebuild(
         &mut self,
-        vertices: &[Point],
-        offsets: &[u32],
+        polygons: PolygonsView<'_>,
         positions: &[Point],
         angles: &[Real],
         radii: &[Real],
@@ -221,9 +217,7 @@ impl NeighbourList {
         let half_skin = 0.5 * self.skin;
         let mut finite = true;
         let mut extent = Vector::zeros();
-        for k in 0..n {
-            let vs = &vertices[offsets[k] as usize..offsets[k + 1] as usize];
-            assert!(!vs.is_empty(), "particle {k} owns no vertex");
+        for vs in polygons.iter() {
             let (mut mins, mut maxs) = (vs[0], vs[0]);
             for p in vs {
                 // `min`/`max` skip NaN, so finiteness is tracked separately.
@@ -253,8 +247,7 @@ impl NeighbourList {
             return;
         }
         #[cfg(debug_assertions)]
-        for k in 0..n {
-            let vs = &vertices[offsets[k] as usize..offsets[k + 1] as usize];
+        for (k, vs) in polygons.iter().enumerate() {
             let reach = vs
                 .iter()
                 .map(|v| (v.x - positions[k].x).hypot(v.y - positions[k].y))
@@ -427,7 +420,7 @@ mod tests {
         angles: Vec<Real>,
         radii: Vec<Real>,
         vertices: Vec<Point>,
-        offsets: Vec<u32>,
+        offsets: Vec<usize>,
     }
 
     impl Scene {
@@ -458,15 +451,14 @@ mod tests {
             for ((poly, p), a) in self.polygons.iter().zip(&self.positions).zip(&self.angles) {
                 self.vertices
                     .extend(poly.world_vertices(&Isometry::new(p.coords, *a)));
-                self.offsets.push(self.vertices.len() as u32);
+                self.offsets.push(self.vertices.len());
             }
         }
 
         fn update(&mut self, list: &mut NeighbourList) -> bool {
             self.refresh();
             list.update(
-                &self.vertices,
-                &self.offsets,
+                polygons(&self.vertices, &self.offsets),
                 &self.positions,
                 &self.angles,
                 &self.radii,
@@ -474,11 +466,15 @@ mod tests {
         }
 
         fn exact_boxes(&self) -> Vec<Aabb> {
-            self.offsets
-                .windows(2)
-                .map(|w| Aabb::from_points(&self.vertices[w[0] as usize..w[1] as usize]))
+            polygons(&self.vertices, &self.offsets)
+                .iter()
+                .map(Aabb::from_points)
                 .collect()
         }
+    }
+
+    fn polygons<'a>(vertices: &'a [Point], offsets: &'a [usize]) -> PolygonsView<'a> {
+        PolygonsView::new(vertices, offsets).expect("polygons of 3 or more vertices")
     }
 
     /// A random convex polygon: 3–9 points in counter-clockwise order on a rotated ellipse.
@@ -717,7 +713,7 @@ mod tests {
     }
 
     /// Unit squares [i, i+1] × [j, j+1] given by exact vertices: every neighbour touches.
-    fn square_lattice(side: usize, offset: Vector) -> (Vec<Point>, Vec<u32>, Vec<Point>) {
+    fn square_lattice(side: usize, offset: Vector) -> (Vec<Point>, Vec<usize>, Vec<Point>) {
         let mut vertices = Vec::new();
         let mut offsets = vec![0];
         let mut positions = Vec::new();
@@ -730,7 +726,7 @@ mod tests {
                     o + Vector::new(1.0, 1.0),
                     o + Vector::new(0.0, 1.0),
                 ]);
-                offsets.push(vertices.len() as u32);
+                offsets.push(vertices.len());
                 positions.push(o + Vector::new(0.5, 0.5));
             }
         }
@@ -750,7 +746,7 @@ mod tests {
             let angles = vec![0.0; n];
             let radii = vec![0.5 * 2f64.sqrt(); n];
             let mut list = NeighbourList::new(0.01);
-            list.update(&vertices, &offsets, &positions, &angles, &radii);
+            list.update(polygons(&vertices, &offsets), &positions, &angles, &radii);
             // The 8-neighbourhood (corner contacts included), and nothing else for a small skin.
             let mut expected = Vec::new();
             for k in 0..n {
@@ -769,9 +765,9 @@ mod tests {
                 2 * side * (side - 1) + 2 * (side - 1) * (side - 1)
             );
             assert_eq!(list.pairs(), expected.as_slice());
-            let exact: Vec<Aabb> = offsets
-                .windows(2)
-                .map(|w| Aabb::from_points(&vertices[w[0] as usize..w[1] as usize]))
+            let exact: Vec<Aabb> = polygons(&vertices, &offsets)
+                .iter()
+                .map(Aabb::from_points)
                 .collect();
             assert_eq!(brute_force(&exact), expected);
         }
@@ -835,16 +831,17 @@ mod tests {
             Point::new(-0.9e308, 0.9e308),
         ] {
             vertices.extend([o, o + Vector::new(s, 0.0), o + Vector::new(0.0, s)]);
-            offsets.push(vertices.len() as u32);
+            offsets.push(vertices.len());
             positions.push(o);
             angles.push(0.0);
             radii.push(2.0 * s);
         }
         let mut list = NeighbourList::new(0.1);
-        assert!(list.update(&vertices, &offsets, &positions, &angles, &radii));
+        let polys = polygons(&vertices, &offsets);
+        assert!(list.update(polys, &positions, &angles, &radii));
         assert_exact(&list);
         assert!(list.pairs().contains(&(20, 21)));
-        assert!(!list.update(&vertices, &offsets, &positions, &angles, &radii));
+        assert!(!list.update(polys, &positions, &angles, &radii));
     }
 
     #[test]
@@ -888,8 +885,7 @@ mod tests {
         vertices[7].x = Real::NAN;
         list.invalidate();
         let rebuilt = list.update(
-            &vertices,
-            &scene.offsets,
+            polygons(&vertices, &scene.offsets),
             &scene.positions,
             &scene.angles,
             &scene.radii,
@@ -902,16 +898,18 @@ mod tests {
     #[test]
     fn empty_and_single() {
         let mut list = NeighbourList::new(0.1);
-        assert!(list.update(&[], &[0], &[], &[], &[]));
+        let none = polygons(&[], &[0]);
+        assert!(list.update(none, &[], &[], &[]));
         assert!(list.pairs().is_empty());
-        assert!(!list.update(&[], &[0], &[], &[], &[]));
+        assert!(!list.update(none, &[], &[], &[]));
         let sq = [
             Point::new(0.0, 0.0),
             Point::new(1.0, 0.0),
             Point::new(1.0, 1.0),
             Point::new(0.0, 1.0),
         ];
-        assert!(list.update(&sq, &[0, 4], &[Point::new(0.5, 0.5)], &[0.0], &[0.75]));
+        let one = polygons(&sq, &[0, 4]);
+        assert!(list.update(one, &[Point::new(0.5, 0.5)], &[0.0], &[0.75]));
         assert!(list.pairs().is_empty());
     }
 }

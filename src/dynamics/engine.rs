@@ -12,7 +12,7 @@ use crate::contact::NeighbourList;
 use crate::contact::law::{
     ContactForce, ContactHistory, ContactParameters, contact_force, reduced_mass,
 };
-use crate::geometry::{Overlap, overlap};
+use crate::geometry::{Overlap, Polygons, PolygonsView, overlap};
 use crate::math::{Point, Real, Vector, cross, spin_cross};
 
 use super::energy::EnergyLedger;
@@ -164,9 +164,8 @@ pub struct LoadContext<'a> {
     pub step: u64,
     pub time: Real,
     pub particles: &'a Particles,
-    /// World vertices of all particles, particle k owning `vertices[offsets[k]..offsets[k+1]]`.
-    pub vertices: &'a [Point],
-    pub offsets: &'a [u32],
+    /// World vertices of all particles.
+    pub polygons: PolygonsView<'a>,
     /// Candidate neighbour pairs (boxes touching), sorted.
     pub pairs: &'a [(u32, u32)],
     /// The closed contacts, sorted by pair.
@@ -239,8 +238,8 @@ pub struct Engine {
     incidence_start: Vec<u32>,
     incidence: Vec<u32>,
     contacts: Vec<Contact>,
-    vertices: Vec<Point>,
-    offsets: Vec<u32>,
+    /// World vertices of all particles.
+    world: Polygons,
     radii: Vec<Real>,
     force: Vec<Vector>,
     torque: Vec<Real>,
@@ -262,12 +261,8 @@ impl Engine {
     /// An engine for `particles` at time 0.
     pub fn new(particles: Particles, config: EngineConfig) -> Self {
         let n = particles.len();
-        let mut offsets = Vec::with_capacity(n + 1);
-        offsets.push(0u32);
-        for s in &particles.shape {
-            offsets.push(offsets.last().copied().unwrap_or(0) + s.len() as u32);
-        }
-        let nv = *offsets.last().expect("offsets start with 0") as usize;
+        let world = Polygons::with_counts(particles.shape.iter().map(|s| s.len()))
+            .expect("a convex polygon has at least 3 vertices");
         Engine {
             integrator: IntegratorState::new(config.integrator, n),
             neighbours: NeighbourList::new(config.skin),
@@ -277,8 +272,7 @@ impl Engine {
             incidence_start: Vec::new(),
             incidence: Vec::new(),
             contacts: Vec::new(),
-            vertices: vec![Point::origin(); nv],
-            offsets,
+            world,
             radii: particles.shape.iter().map(|s| s.radius()).collect(),
             force: vec![Vector::zeros(); n],
             torque: vec![0.0; n],
@@ -322,9 +316,9 @@ impl Engine {
         &self.ledger
     }
 
-    /// World vertices at the last force evaluation (flat) and their offsets.
-    pub fn world_vertices(&self) -> (&[Point], &[u32]) {
-        (&self.vertices, &self.offsets)
+    /// World vertices at the last force evaluation.
+    pub fn world_vertices(&self) -> PolygonsView<'_> {
+        self.world.view()
     }
 
     /// Candidate pairs of the neighbour list.
@@ -463,20 +457,19 @@ impl Engine {
     /// The world vertices of every particle, in parallel over blocks of particles.
     fn update_world_vertices(&mut self) {
         let p = &self.particles;
-        let offsets = &self.offsets;
+        let (mut rest, offsets) = self.world.parts_mut();
         let mut blocks = Vec::with_capacity(p.len().div_ceil(PARTICLE_CHUNK));
-        let mut rest = self.vertices.as_mut_slice();
         for first in (0..p.len()).step_by(PARTICLE_CHUNK) {
             let last = (first + PARTICLE_CHUNK).min(p.len());
-            let (block, tail) = rest.split_at_mut((offsets[last] - offsets[first]) as usize);
+            let (block, tail) = rest.split_at_mut(offsets[last] - offsets[first]);
             blocks.push((first..last, block));
             rest = tail;
         }
         blocks.into_par_iter().for_each(|(range, block)| {
-            let base = offsets[range.start] as usize;
+            let base = offsets[range.start];
             for k in range {
                 let pose = p.pose(k);
-                let (a, b) = (offsets[k] as usize - base, offsets[k + 1] as usize - base);
+                let (a, b) = (offsets[k] - base, offsets[k + 1] - base);
                 for (out, v) in block[a..b].iter_mut().zip(p.shape[k].vertices()) {
                     *out = pose * v;
                 }
@@ -533,8 +526,7 @@ impl Engine {
     /// The neighbour list at the new world vertices; whether it was rebuilt.
     fn update_neighbours(&mut self) -> bool {
         self.neighbours.update(
-            &self.vertices,
-            &self.offsets,
+            self.world.view(),
             &self.particles.position,
             &self.particles.angle,
             &self.radii,
@@ -570,8 +562,7 @@ impl Engine {
                 step: self.step,
                 time: self.time,
                 particles: &self.particles,
-                vertices: &self.vertices,
-                offsets: &self.offsets,
+                polygons: self.world.view(),
                 pairs: self.neighbours.pairs(),
                 contacts: &self.contacts,
             };
@@ -713,8 +704,7 @@ impl Engine {
         let p = &self.particles;
         let params = self.config.contact;
         let friction = params.has_friction();
-        let vertices = &self.vertices;
-        let offsets = &self.offsets;
+        let world = self.world.view();
         let pairs = self.neighbours.pairs();
         debug_assert_eq!(pairs.len(), self.history.len());
         let chunks = pairs.len().div_ceil(CONTACT_CHUNK);
@@ -732,8 +722,7 @@ impl Engine {
                 out.too_large = false;
                 for ((&(i, j), slot), pair_force) in pairs.iter().zip(history).zip(forces) {
                     let (iu, ju) = (i as usize, j as usize);
-                    let va = &vertices[offsets[iu] as usize..offsets[iu + 1] as usize];
-                    let vb = &vertices[offsets[ju] as usize..offsets[ju + 1] as usize];
+                    let (va, vb) = (world.get(iu), world.get(ju));
                     let Some(ov) = overlap(va, &p.position[iu], vb, &p.position[ju]) else {
                         *slot = None;
                         *pair_force = None;

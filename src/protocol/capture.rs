@@ -469,9 +469,9 @@ pub fn restore_checkpoint(
         // The membrane the checkpointed run had, so the next stage meets the same loads.
         Some(m) => {
             let state = loading_state_from_frame(m)?;
-            let (_, offsets) = run.engine.world_vertices();
+            let polygons = run.engine.world_vertices();
             run.loading
-                .restore(&state, &run.engine.particles, offsets)?;
+                .restore(&state, &run.engine.particles, polygons)?;
         }
         // Written before the membrane state was kept, or under membrane_at_stage_start =
         // "rebuild": a rebuild on the restored configuration, as the checkpointed run did.

@@ -48,6 +48,7 @@ use std::time::{Duration, Instant};
 use serde::{Deserialize, Serialize};
 
 use crate::dynamics::{LoadContext, Loading, Particles, PointLoad};
+use crate::geometry::PolygonsView;
 use crate::math::{Isometry, Point, Real, Vector};
 use crate::membrane::{BoundaryLoad, Membrane, MembraneError, boundary_loads_split, enclosed_area};
 
@@ -110,7 +111,6 @@ pub struct MembraneLoading {
     since_build: u32,
     touching: Vec<u32>,
     poses: Vec<Isometry>,
-    offsets: Vec<usize>,
     points: Vec<Point>,
     boundary: Vec<BoundaryLoad>,
     rebuilds: u64,
@@ -185,7 +185,6 @@ impl MembraneLoading {
             since_build: 0,
             touching: Vec::new(),
             poses: Vec::new(),
-            offsets: Vec::new(),
             points: Vec::new(),
             boundary: Vec::new(),
             rebuilds: 0,
@@ -263,14 +262,14 @@ impl MembraneLoading {
         })
     }
 
-    /// Puts the loading in `state` for `particles`, whose world vertices are laid out by
-    /// `offsets` (the engine's): the membrane is rebuilt on the state's configuration and pairs,
+    /// Puts the loading in `state` for `particles`, whose world vertices are laid out as
+    /// `polygons` (the engine's): the membrane is rebuilt on the state's configuration and pairs,
     /// which gives the membrane that state was taken from, and its schedule and window go on.
     pub fn restore(
         &mut self,
         state: &LoadingState,
         particles: &Particles,
-        offsets: &[u32],
+        polygons: PolygonsView<'_>,
     ) -> Result<(), LoadingError> {
         let n = particles.len();
         if state.built_on.len() != n || state.pose_sums.len() != n {
@@ -281,7 +280,7 @@ impl MembraneLoading {
             });
         }
         self.built_on.clone_from(&state.built_on);
-        self.build(particles, offsets, &state.pairs)?;
+        self.build(particles, polygons, &state.pairs)?;
         self.since_build = state.since_build;
         self.pose_sums.clone_from(&state.pose_sums);
         self.window = state.window;
@@ -301,28 +300,24 @@ impl MembraneLoading {
         Ok(())
     }
 
-    /// Builds the membrane on `self.built_on` with the candidate pairs `pairs`.
+    /// Builds the membrane on `self.built_on` with the candidate pairs `pairs`; `polygons` are
+    /// the particles' world vertices (only their layout is used).
     fn build(
         &mut self,
         particles: &Particles,
-        offsets: &[u32],
+        polygons: PolygonsView<'_>,
         pairs: &[(u32, u32)],
     ) -> Result<(), LoadingError> {
-        self.offsets.clear();
-        self.offsets.extend(offsets.iter().map(|&o| o as usize));
         self.built_vertices.clear();
         for (k, pose) in self.built_on.iter().enumerate() {
             self.built_vertices
                 .extend(particles.shape[k].vertices().iter().map(|v| pose * v));
         }
-        let m = Membrane::build(
-            &self.built_vertices,
-            &self.offsets,
-            &self.built_on,
-            pairs,
-            self.theta_th,
-        )
-        .map_err(LoadingError::Membrane)?;
+        let built = polygons
+            .with_vertices(&self.built_vertices)
+            .map_err(|e| LoadingError::Membrane(e.into()))?;
+        let m = Membrane::from_polygons(built, &self.built_on, pairs, self.theta_th)
+            .map_err(LoadingError::Membrane)?;
         m.place(&self.built_on, &mut self.reference_points);
         self.touching = m.touching_particles();
         self.membrane = Some(m);
@@ -403,7 +398,7 @@ impl Loading for MembraneLoading {
             }
             self.take_mean();
             // The engine's loading interface carries a message (tests implement it so).
-            self.build(p, ctx.offsets, ctx.pairs)
+            self.build(p, ctx.polygons, ctx.pairs)
                 .map_err(|e| e.to_string())?;
             self.rebuilds += 1;
         }
@@ -446,8 +441,9 @@ mod tests {
             reference: Vec::new(),
         };
         let mut loading = MembraneLoading::new(0.25 * std::f64::consts::PI, 200);
+        let none = PolygonsView::new(&[], &[0]).expect("no polygons");
         let err = loading
-            .restore(&state, &Particles::new(), &[0])
+            .restore(&state, &Particles::new(), none)
             .unwrap_err();
         assert_eq!(
             err,

@@ -3,7 +3,7 @@
 //! ([`super::Sink`]) decides how to show them.
 
 use crate::analysis::fabric::{damage, tiling_coordination};
-use crate::geometry::area_centroid;
+use crate::geometry::{Polygons, area_centroid};
 use crate::math::Point;
 use crate::record::proto::{self, EventKind, SegmentKind};
 use crate::record::{Frame, log_time};
@@ -252,9 +252,8 @@ pub const LOAD_ARROW_FRACTION: f64 = 0.5;
 /// being assembled.
 pub struct Converter {
     color_by: ColorBy,
-    /// Body-frame vertices, per particle through `offsets`.
-    offsets: Vec<usize>,
-    body: Vec<[f64; 2]>,
+    /// Body-frame vertices of every particle.
+    shapes: Polygons<[f64; 2]>,
     area: Vec<f64>,
     k_n_mpa: f64,
     /// Stress (over k_n) at which a load arrow is [`LOAD_ARROW_FRACTION`] of its segment.
@@ -352,8 +351,8 @@ impl Converter {
             .collect();
         Ok(Converter {
             color_by,
-            offsets,
-            body,
+            shapes: Polygons::new(body, offsets)
+                .map_err(|e| ConvertError::BadSample(e.to_string()))?,
             area,
             k_n_mpa: if sample.k_n_mpa > 0.0 {
                 sample.k_n_mpa
@@ -697,7 +696,7 @@ impl Converter {
         for k in 0..n {
             let (s, c) = self.angle[k].sin_cos();
             let (x, y) = (self.x[k], self.y[k]);
-            let vertices = &self.body[self.offsets[k]..self.offsets[k + 1]];
+            let vertices = self.shapes.view().get(k);
             let mut strip: Vec<[f32; 2]> = vertices
                 .iter()
                 .map(|&[bx, by]| [(x + c * bx - s * by) as f32, (y + s * bx + c * by) as f32])
