@@ -1,11 +1,18 @@
-//! Convex polygons and the overlap of two of them (Sec. II A, Fig. 1).
+//! Convex polygons and the overlap of two of them (Sec. II A, Fig. 1), the flat polygon arrays
+//! the engine passes around, and the predicates and tolerance policy that every part of the
+//! program that compares positions on polygons shares.
 
 mod overlap;
 pub mod parry_bridge;
 mod polygon;
+mod polygons;
+pub mod predicates;
+mod tolerance;
 
 pub use overlap::{Overlap, intersection_polygon, overlap};
 pub use polygon::{Aabb, ConvexPolygon, MAX_VERTICES, area_centroid};
+pub use polygons::{Polygons, PolygonsError, PolygonsView};
+pub use tolerance::{Tolerance, coordinate_scale};
 
 /// What can be wrong with a polygon handed to the geometry.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
