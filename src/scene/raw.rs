@@ -1,0 +1,555 @@
+//! Stage 1 of reading a scene: the file as serde reads it, refusing unknown keys and filling in
+//! the defaults; and back, the resolved configuration a recording stores. Integers are read as
+//! i64 (TOML's integer) so that a negative or too large count is a validation problem with the
+//! key's name, not a parse error.
+
+use std::f64::consts::PI;
+
+use serde::{Deserialize, Serialize};
+
+use super::Scene;
+use super::sections::{DEFAULT_RAMP_TIME, Material, Numerics, Probe, Relaxation, Stage, StageKind};
+use crate::dynamics::IntegratorKind;
+use crate::protocol::loading::{MembraneAtStageStart, MembraneReference};
+use crate::protocol::ramp::RampProfile;
+use crate::sample::SampleSpec;
+
+/// The whole file. The stages are first read as plain tables with their place in the text,
+/// then each one as a [`RawStage`] (see there why).
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawScene<S> {
+    #[serde(default)]
+    pub(super) sample: RawSample,
+    #[serde(default)]
+    pub(super) material: RawMaterial,
+    #[serde(default)]
+    pub(super) numerics: RawNumerics,
+    #[serde(default = "Vec::new")]
+    pub(super) stages: Vec<S>,
+    #[serde(default)]
+    pub(super) output: RawOutput,
+    #[serde(default)]
+    pub(super) recording: RawRecording,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) probe: Option<RawProbe>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) failure: Option<RawFailure>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(super) study: Option<RawStudy>,
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawStudy {
+    pub(super) seeds: Vec<i64>,
+    /// MPa.
+    pub(super) pressures: Vec<f64>,
+    pub(super) q_over_p: Vec<f64>,
+    #[serde(default)]
+    pub(super) failure_pressures: Vec<f64>,
+    #[serde(default = "default_study_failure_tolerance")]
+    pub(super) failure_tolerance: f64,
+    #[serde(default = "default_ramp_time")]
+    pub(super) ramp_time: f64,
+}
+
+fn default_study_failure_tolerance() -> f64 {
+    0.02
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub(super) struct RawProbe {
+    pub(super) directions: i64,
+    pub(super) magnitude: f64,
+    pub(super) ramp_time: f64,
+    pub(super) hold_time: f64,
+    pub(super) noise: bool,
+}
+
+impl Default for RawProbe {
+    fn default() -> Self {
+        let p = Probe::default();
+        RawProbe {
+            directions: i64::from(p.directions),
+            magnitude: p.magnitude,
+            ramp_time: p.ramp_time,
+            hold_time: p.hold_time,
+            noise: p.noise,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct RawFailure {
+    /// MPa.
+    pub(super) pressures: Vec<f64>,
+    #[serde(default = "default_failure_tolerance")]
+    pub(super) tolerance: f64,
+    #[serde(default = "default_q_over_p_max")]
+    pub(super) q_over_p_max: f64,
+    #[serde(default = "default_ramp_time")]
+    pub(super) ramp_time: f64,
+}
+
+fn default_failure_tolerance() -> f64 {
+    0.01
+}
+
+fn default_q_over_p_max() -> f64 {
+    1.0
+}
+
+fn default_ramp_time() -> f64 {
+    DEFAULT_RAMP_TIME
+}
+
+impl RawScene<toml::Spanned<toml::Table>> {
+    /// Reads every stage table, reporting each bad one by index and position.
+    pub(super) fn parse_stages(self, text: &str) -> Result<RawScene<RawStage>, String> {
+        let mut stages = Vec::with_capacity(self.stages.len());
+        let mut errors = Vec::new();
+        for (index, table) in self.stages.into_iter().enumerate() {
+            let span = table.span();
+            match table.into_inner().try_into::<RawStage>() {
+                Ok(stage) => stages.push(stage),
+                Err(err) => {
+                    let (line, column) = line_and_column(text, span.start);
+                    errors.push(format!(
+                        "stages[{index}] (the table at line {line}, column {column}): {}",
+                        err.message().trim_end()
+                    ));
+                }
+            }
+        }
+        if !errors.is_empty() {
+            return Err(errors.join("\n"));
+        }
+        Ok(RawScene {
+            sample: self.sample,
+            material: self.material,
+            numerics: self.numerics,
+            stages,
+            output: self.output,
+            recording: self.recording,
+            probe: self.probe,
+            failure: self.failure,
+            study: self.study,
+        })
+    }
+}
+
+/// 1-based line and column (in characters) of a byte offset.
+fn line_and_column(text: &str, offset: usize) -> (usize, usize) {
+    let before = text.get(..offset).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    (line, before[line_start..].chars().count() + 1)
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub(super) struct RawSample {
+    pub(super) nx: i64,
+    pub(super) ny: i64,
+    pub(super) seed: i64,
+}
+
+impl Default for RawSample {
+    fn default() -> Self {
+        let spec = SampleSpec::default();
+        RawSample {
+            nx: i64::from(spec.nx),
+            ny: i64::from(spec.ny),
+            seed: i64::try_from(spec.seed).unwrap_or(i64::MAX),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub(super) struct RawMaterial {
+    pub(super) k_n: f64,
+    pub(super) gamma: f64,
+    pub(super) mu: f64,
+    pub(super) zeta: f64,
+    pub(super) lambda: f64,
+    pub(super) theta_th_over_pi: f64,
+    pub(super) allow_large_overlap: bool,
+}
+
+impl Default for RawMaterial {
+    fn default() -> Self {
+        let m = Material::default();
+        RawMaterial {
+            k_n: m.k_n_mpa,
+            gamma: m.gamma,
+            mu: m.mu,
+            zeta: m.zeta,
+            lambda: m.lambda,
+            theta_th_over_pi: m.theta_th / PI,
+            allow_large_overlap: m.allow_large_overlap,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub(super) struct RawNumerics {
+    pub(super) integrator: IntegratorKind,
+    pub(super) steps_per_period: f64,
+    pub(super) skin: f64,
+    pub(super) max_overlap_fraction: f64,
+    pub(super) membrane_interval: i64,
+    pub(super) ramp: RampProfile,
+    pub(super) membrane_at_stage_start: MembraneAtStageStart,
+    pub(super) membrane_reference: MembraneReference,
+    pub(super) relaxation: RawRelaxation,
+}
+
+impl Default for RawNumerics {
+    fn default() -> Self {
+        let n = Numerics::default();
+        RawNumerics {
+            integrator: n.integrator,
+            steps_per_period: n.steps_per_period,
+            skin: n.skin,
+            max_overlap_fraction: n.max_overlap_fraction,
+            membrane_interval: i64::from(n.membrane_interval),
+            ramp: n.ramp,
+            membrane_at_stage_start: n.membrane_at_stage_start,
+            membrane_reference: n.membrane_reference,
+            relaxation: RawRelaxation::default(),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub(super) struct RawRelaxation {
+    pub(super) force_tolerance: f64,
+    pub(super) kinetic_tolerance: f64,
+    pub(super) check_interval: i64,
+    pub(super) max_time: f64,
+    pub(super) strain_cap: f64,
+}
+
+impl Default for RawRelaxation {
+    fn default() -> Self {
+        let r = Relaxation::default();
+        RawRelaxation {
+            force_tolerance: r.force_tolerance,
+            kinetic_tolerance: r.kinetic_tolerance,
+            check_interval: i64::from(r.check_interval),
+            max_time: r.max_time,
+            strain_cap: r.strain_cap,
+        }
+    }
+}
+
+/// Internally tagged by `kind`; `deny_unknown_fields` applies to each variant's own keys, so a
+/// key another kind would accept (e.g. `sigma3` in an `axial` stage) is refused by name.
+///
+/// serde buffers an internally tagged table before it picks the variant, so toml cannot point at
+/// the key inside it (it points at the first `[[stages]]` header, whichever stage is wrong), and
+/// a value of the wrong type would be reported without its key. So each stage is read from its
+/// own table, and the error names the stage and where its table starts
+/// ([`RawScene::parse_stages`]); each field is read through a function that puts the key into
+/// the message.
+#[derive(Debug, Deserialize, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub(super) enum RawStage {
+    Isotropic {
+        #[serde(deserialize_with = "keyed::pressure")]
+        pressure: f64,
+        #[serde(
+            default,
+            deserialize_with = "keyed::name",
+            skip_serializing_if = "Option::is_none"
+        )]
+        name: Option<String>,
+        #[serde(
+            default,
+            deserialize_with = "keyed::ramp_time",
+            skip_serializing_if = "Option::is_none"
+        )]
+        ramp_time: Option<f64>,
+        #[serde(
+            default,
+            deserialize_with = "keyed::relax",
+            skip_serializing_if = "Option::is_none"
+        )]
+        relax: Option<bool>,
+    },
+    Axial {
+        #[serde(deserialize_with = "keyed::sigma1")]
+        sigma1: f64,
+        #[serde(
+            default,
+            deserialize_with = "keyed::name",
+            skip_serializing_if = "Option::is_none"
+        )]
+        name: Option<String>,
+        #[serde(
+            default,
+            deserialize_with = "keyed::ramp_time",
+            skip_serializing_if = "Option::is_none"
+        )]
+        ramp_time: Option<f64>,
+        #[serde(
+            default,
+            deserialize_with = "keyed::relax",
+            skip_serializing_if = "Option::is_none"
+        )]
+        relax: Option<bool>,
+    },
+    Lateral {
+        #[serde(deserialize_with = "keyed::sigma3")]
+        sigma3: f64,
+        #[serde(
+            default,
+            deserialize_with = "keyed::name",
+            skip_serializing_if = "Option::is_none"
+        )]
+        name: Option<String>,
+        #[serde(
+            default,
+            deserialize_with = "keyed::ramp_time",
+            skip_serializing_if = "Option::is_none"
+        )]
+        ramp_time: Option<f64>,
+        #[serde(
+            default,
+            deserialize_with = "keyed::relax",
+            skip_serializing_if = "Option::is_none"
+        )]
+        relax: Option<bool>,
+    },
+    Stress {
+        #[serde(deserialize_with = "keyed::sigma1")]
+        sigma1: f64,
+        #[serde(deserialize_with = "keyed::sigma3")]
+        sigma3: f64,
+        #[serde(
+            default,
+            deserialize_with = "keyed::name",
+            skip_serializing_if = "Option::is_none"
+        )]
+        name: Option<String>,
+        #[serde(
+            default,
+            deserialize_with = "keyed::ramp_time",
+            skip_serializing_if = "Option::is_none"
+        )]
+        ramp_time: Option<f64>,
+        #[serde(
+            default,
+            deserialize_with = "keyed::relax",
+            skip_serializing_if = "Option::is_none"
+        )]
+        relax: Option<bool>,
+    },
+    /// Holds the stress; a ramp time or `relax = false` would mean nothing, so only a name is
+    /// accepted.
+    Relax {
+        #[serde(
+            default,
+            deserialize_with = "keyed::name",
+            skip_serializing_if = "Option::is_none"
+        )]
+        name: Option<String>,
+    },
+}
+
+/// Deserialisers of the stage fields that name their key in a type error, e.g.
+/// "`sigma1`: invalid type: string "x", expected f64".
+mod keyed {
+    use serde::{Deserialize, Deserializer, de::Error};
+
+    fn named<'de, D: Deserializer<'de>, T: Deserialize<'de>>(
+        deserializer: D,
+        key: &str,
+    ) -> Result<T, D::Error> {
+        T::deserialize(deserializer).map_err(|err| D::Error::custom(format!("`{key}`: {err}")))
+    }
+
+    macro_rules! keyed {
+        ($($key:ident: $ty:ty),* $(,)?) => {$(
+            pub(super) fn $key<'de, D: Deserializer<'de>>(deserializer: D) -> Result<$ty, D::Error> {
+                named(deserializer, stringify!($key))
+            }
+        )*};
+    }
+
+    keyed! {
+        pressure: f64,
+        sigma1: f64,
+        sigma3: f64,
+        name: Option<String>,
+        ramp_time: Option<f64>,
+        relax: Option<bool>,
+    }
+}
+
+#[derive(Debug, Default, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub(super) struct RawRecording {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) file: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) particles: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) contacts: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) membrane: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) state: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) checkpoint: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) compression: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) chunk_kib: Option<i64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) buffer_mib: Option<i64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) drop_when_behind: Option<Vec<String>>,
+}
+
+#[derive(Debug, Default, Deserialize, Serialize)]
+#[serde(default, deny_unknown_fields)]
+pub(super) struct RawOutput {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) path: Option<String>,
+}
+
+impl RawStage {
+    fn from_stage(stage: &Stage, material: &Material) -> RawStage {
+        let name = Some(stage.name.clone());
+        let ramp_time = Some(stage.ramp_time);
+        let relax = Some(stage.relax);
+        match stage.kind {
+            StageKind::Isotropic { pressure } => RawStage::Isotropic {
+                pressure: material.mpa(pressure),
+                name,
+                ramp_time,
+                relax,
+            },
+            StageKind::Axial { sigma1 } => RawStage::Axial {
+                sigma1: material.mpa(sigma1),
+                name,
+                ramp_time,
+                relax,
+            },
+            StageKind::Lateral { sigma3 } => RawStage::Lateral {
+                sigma3: material.mpa(sigma3),
+                name,
+                ramp_time,
+                relax,
+            },
+            StageKind::Stress { sigma1, sigma3 } => RawStage::Stress {
+                sigma1: material.mpa(sigma1),
+                sigma3: material.mpa(sigma3),
+                name,
+                ramp_time,
+                relax,
+            },
+            StageKind::Relax => RawStage::Relax { name },
+        }
+    }
+}
+
+impl Scene {
+    /// The scene with every default filled in, as TOML in the file format (stresses in MPa,
+    /// θ_th in units of π): the "resolved configuration" a recording stores beside the source.
+    /// It parses back to the same scene, up to rounding in the unit conversions (MPa ↔ σ/k_n,
+    /// θ_th ↔ θ_th/π).
+    pub fn resolved_toml(&self) -> String {
+        let m = &self.material;
+        let n = &self.numerics;
+        let r = &n.relaxation;
+        let raw: RawScene<RawStage> = RawScene {
+            sample: RawSample {
+                nx: i64::from(self.sample.nx),
+                ny: i64::from(self.sample.ny),
+                // Validation admits only seeds that came from a (non-negative) TOML integer.
+                seed: i64::try_from(self.sample.seed).unwrap_or(i64::MAX),
+            },
+            material: RawMaterial {
+                k_n: m.k_n_mpa,
+                gamma: m.gamma,
+                mu: m.mu,
+                zeta: m.zeta,
+                lambda: m.lambda,
+                theta_th_over_pi: m.theta_th / PI,
+                allow_large_overlap: m.allow_large_overlap,
+            },
+            numerics: RawNumerics {
+                integrator: n.integrator,
+                steps_per_period: n.steps_per_period,
+                skin: n.skin,
+                max_overlap_fraction: n.max_overlap_fraction,
+                membrane_interval: i64::from(n.membrane_interval),
+                ramp: n.ramp,
+                membrane_at_stage_start: n.membrane_at_stage_start,
+                membrane_reference: n.membrane_reference,
+                relaxation: RawRelaxation {
+                    force_tolerance: r.force_tolerance,
+                    kinetic_tolerance: r.kinetic_tolerance,
+                    check_interval: i64::from(r.check_interval),
+                    max_time: r.max_time,
+                    strain_cap: r.strain_cap,
+                },
+            },
+            stages: self
+                .stages
+                .iter()
+                .map(|s| RawStage::from_stage(s, m))
+                .collect(),
+            output: RawOutput {
+                path: self.output.path.as_ref().map(|p| p.display().to_string()),
+            },
+            recording: RawRecording {
+                file: Some(self.recording.file.clone()),
+                particles: Some(self.recording.particles.spelling()),
+                contacts: Some(self.recording.contacts.spelling()),
+                membrane: Some(self.recording.membrane.spelling()),
+                state: Some(self.recording.state.spelling()),
+                checkpoint: Some(self.recording.checkpoint.spelling()),
+                compression: Some(self.recording.compression.spelling()),
+                chunk_kib: Some(i64::from(self.recording.chunk_kib)),
+                buffer_mib: Some(i64::from(self.recording.buffer_mib)),
+                drop_when_behind: Some(self.recording.drop_when_behind.clone()),
+            },
+            probe: self.probe.map(|p| RawProbe {
+                directions: i64::from(p.directions),
+                magnitude: p.magnitude,
+                ramp_time: p.ramp_time,
+                hold_time: p.hold_time,
+                noise: p.noise,
+            }),
+            failure: self.failure.as_ref().map(|f| RawFailure {
+                pressures: f.pressures.iter().map(|&p| m.mpa(p)).collect(),
+                tolerance: f.tolerance,
+                q_over_p_max: f.q_over_p_max,
+                ramp_time: f.ramp_time,
+            }),
+            study: self.study.as_ref().map(|st| RawStudy {
+                seeds: st
+                    .seeds
+                    .iter()
+                    .map(|&x| i64::try_from(x).unwrap_or(i64::MAX))
+                    .collect(),
+                pressures: st.pressures.iter().map(|&p| m.mpa(p)).collect(),
+                q_over_p: st.q_over_p.clone(),
+                failure_pressures: st.failure_pressures.iter().map(|&p| m.mpa(p)).collect(),
+                failure_tolerance: st.failure_tolerance,
+                ramp_time: st.ramp_time,
+            }),
+        };
+        // Every field is a number, bool, string or table: serialisation cannot fail.
+        toml::to_string(&raw).expect("a resolved scene serialises to TOML")
+    }
+}
