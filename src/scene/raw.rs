@@ -70,7 +70,12 @@ pub(super) struct RawProbe {
 
 impl Default for RawProbe {
     fn default() -> Self {
-        let p = Probe::default();
+        RawProbe::from(&Probe::default())
+    }
+}
+
+impl From<&Probe> for RawProbe {
+    fn from(p: &Probe) -> Self {
         RawProbe {
             directions: i64::from(p.directions),
             magnitude: p.magnitude,
@@ -159,10 +164,16 @@ pub(super) struct RawSample {
 
 impl Default for RawSample {
     fn default() -> Self {
-        let spec = SampleSpec::default();
+        RawSample::from(&SampleSpec::default())
+    }
+}
+
+impl From<&SampleSpec> for RawSample {
+    fn from(spec: &SampleSpec) -> Self {
         RawSample {
             nx: i64::from(spec.nx),
             ny: i64::from(spec.ny),
+            // Validation admits only seeds that came from a (non-negative) TOML integer.
             seed: i64::try_from(spec.seed).unwrap_or(i64::MAX),
         }
     }
@@ -182,7 +193,13 @@ pub(super) struct RawMaterial {
 
 impl Default for RawMaterial {
     fn default() -> Self {
-        let m = Material::default();
+        RawMaterial::from(&Material::default())
+    }
+}
+
+/// In the file's units: θ_th in units of π.
+impl From<&Material> for RawMaterial {
+    fn from(m: &Material) -> Self {
         RawMaterial {
             k_n: m.k_n_mpa,
             gamma: m.gamma,
@@ -211,7 +228,12 @@ pub(super) struct RawNumerics {
 
 impl Default for RawNumerics {
     fn default() -> Self {
-        let n = Numerics::default();
+        RawNumerics::from(&Numerics::default())
+    }
+}
+
+impl From<&Numerics> for RawNumerics {
+    fn from(n: &Numerics) -> Self {
         RawNumerics {
             integrator: n.integrator,
             steps_per_period: n.steps_per_period,
@@ -221,7 +243,7 @@ impl Default for RawNumerics {
             ramp: n.ramp,
             membrane_at_stage_start: n.membrane_at_stage_start,
             membrane_reference: n.membrane_reference,
-            relaxation: RawRelaxation::default(),
+            relaxation: RawRelaxation::from(&n.relaxation),
         }
     }
 }
@@ -238,7 +260,12 @@ pub(super) struct RawRelaxation {
 
 impl Default for RawRelaxation {
     fn default() -> Self {
-        let r = Relaxation::default();
+        RawRelaxation::from(&Relaxation::default())
+    }
+}
+
+impl From<&Relaxation> for RawRelaxation {
+    fn from(r: &Relaxation) -> Self {
         RawRelaxation {
             force_tolerance: r.force_tolerance,
             kinetic_tolerance: r.kinetic_tolerance,
@@ -249,6 +276,8 @@ impl Default for RawRelaxation {
     }
 }
 
+/// Declares `RawStage`, one stage table as serde reads it.
+///
 /// Internally tagged by `kind`; `deny_unknown_fields` applies to each variant's own keys, so a
 /// key another kind would accept (e.g. `sigma3` in an `axial` stage) is refused by name.
 ///
@@ -256,111 +285,39 @@ impl Default for RawRelaxation {
 /// the key inside it (it points at the first `[[stages]]` header, whichever stage is wrong), and
 /// a value of the wrong type would be reported without its key. So each stage is read from its
 /// own table, and the error names the stage and where its table starts
-/// ([`RawScene::parse_stages`]); each field is read through a function that puts the key into
-/// the message.
-#[derive(Debug, Deserialize, Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub(super) enum RawStage {
-    Isotropic {
-        #[serde(deserialize_with = "keyed::pressure")]
-        pressure: f64,
-        #[serde(
-            default,
-            deserialize_with = "keyed::name",
-            skip_serializing_if = "Option::is_none"
-        )]
-        name: Option<String>,
-        #[serde(
-            default,
-            deserialize_with = "keyed::ramp_time",
-            skip_serializing_if = "Option::is_none"
-        )]
-        ramp_time: Option<f64>,
-        #[serde(
-            default,
-            deserialize_with = "keyed::relax",
-            skip_serializing_if = "Option::is_none"
-        )]
-        relax: Option<bool>,
-    },
-    Axial {
-        #[serde(deserialize_with = "keyed::sigma1")]
-        sigma1: f64,
-        #[serde(
-            default,
-            deserialize_with = "keyed::name",
-            skip_serializing_if = "Option::is_none"
-        )]
-        name: Option<String>,
-        #[serde(
-            default,
-            deserialize_with = "keyed::ramp_time",
-            skip_serializing_if = "Option::is_none"
-        )]
-        ramp_time: Option<f64>,
-        #[serde(
-            default,
-            deserialize_with = "keyed::relax",
-            skip_serializing_if = "Option::is_none"
-        )]
-        relax: Option<bool>,
-    },
-    Lateral {
-        #[serde(deserialize_with = "keyed::sigma3")]
-        sigma3: f64,
-        #[serde(
-            default,
-            deserialize_with = "keyed::name",
-            skip_serializing_if = "Option::is_none"
-        )]
-        name: Option<String>,
-        #[serde(
-            default,
-            deserialize_with = "keyed::ramp_time",
-            skip_serializing_if = "Option::is_none"
-        )]
-        ramp_time: Option<f64>,
-        #[serde(
-            default,
-            deserialize_with = "keyed::relax",
-            skip_serializing_if = "Option::is_none"
-        )]
-        relax: Option<bool>,
-    },
-    Stress {
-        #[serde(deserialize_with = "keyed::sigma1")]
-        sigma1: f64,
-        #[serde(deserialize_with = "keyed::sigma3")]
-        sigma3: f64,
-        #[serde(
-            default,
-            deserialize_with = "keyed::name",
-            skip_serializing_if = "Option::is_none"
-        )]
-        name: Option<String>,
-        #[serde(
-            default,
-            deserialize_with = "keyed::ramp_time",
-            skip_serializing_if = "Option::is_none"
-        )]
-        ramp_time: Option<f64>,
-        #[serde(
-            default,
-            deserialize_with = "keyed::relax",
-            skip_serializing_if = "Option::is_none"
-        )]
-        relax: Option<bool>,
-    },
-    /// Holds the stress; a ramp time or `relax = false` would mean nothing, so only a name is
-    /// accepted.
-    Relax {
-        #[serde(
-            default,
-            deserialize_with = "keyed::name",
-            skip_serializing_if = "Option::is_none"
-        )]
-        name: Option<String>,
-    },
+/// ([`RawScene::parse_stages`]); each field is read through a function of [`keyed`] that puts
+/// the key into the message.
+///
+/// A loading stage has its stress keys and the optional `name`, `ramp_time` and `relax`; a
+/// `relax` stage holds the stress, where a ramp time or `relax = false` would mean nothing, so
+/// it accepts only a name.
+macro_rules! raw_stage {
+    ($($kind:ident { $($stress:ident: $keyed:tt),+ }),+ $(,)?) => {
+        #[derive(Debug, Deserialize, Serialize)]
+        #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+        pub(super) enum RawStage {
+            $($kind {
+                $(#[serde(deserialize_with = $keyed)] $stress: f64,)+
+                #[serde(default, deserialize_with = "keyed::name")]
+                name: Option<String>,
+                #[serde(default, deserialize_with = "keyed::ramp_time")]
+                ramp_time: Option<f64>,
+                #[serde(default, deserialize_with = "keyed::relax")]
+                relax: Option<bool>,
+            },)+
+            Relax {
+                #[serde(default, deserialize_with = "keyed::name")]
+                name: Option<String>,
+            },
+        }
+    };
+}
+
+raw_stage! {
+    Isotropic { pressure: "keyed::pressure" },
+    Axial { sigma1: "keyed::sigma1" },
+    Lateral { sigma3: "keyed::sigma3" },
+    Stress { sigma1: "keyed::sigma1", sigma3: "keyed::sigma3" },
 }
 
 /// Deserialisers of the stage fields that name their key in a type error, e.g.
@@ -468,41 +425,11 @@ impl Scene {
     /// θ_th ↔ θ_th/π).
     pub fn resolved_toml(&self) -> String {
         let m = &self.material;
-        let n = &self.numerics;
-        let r = &n.relaxation;
+        let recording = &self.recording;
         let raw: RawScene<RawStage> = RawScene {
-            sample: RawSample {
-                nx: i64::from(self.sample.nx),
-                ny: i64::from(self.sample.ny),
-                // Validation admits only seeds that came from a (non-negative) TOML integer.
-                seed: i64::try_from(self.sample.seed).unwrap_or(i64::MAX),
-            },
-            material: RawMaterial {
-                k_n: m.k_n_mpa,
-                gamma: m.gamma,
-                mu: m.mu,
-                zeta: m.zeta,
-                lambda: m.lambda,
-                theta_th_over_pi: m.theta_th / PI,
-                allow_large_overlap: m.allow_large_overlap,
-            },
-            numerics: RawNumerics {
-                integrator: n.integrator,
-                steps_per_period: n.steps_per_period,
-                skin: n.skin,
-                max_overlap_fraction: n.max_overlap_fraction,
-                membrane_interval: i64::from(n.membrane_interval),
-                ramp: n.ramp,
-                membrane_at_stage_start: n.membrane_at_stage_start,
-                membrane_reference: n.membrane_reference,
-                relaxation: RawRelaxation {
-                    force_tolerance: r.force_tolerance,
-                    kinetic_tolerance: r.kinetic_tolerance,
-                    check_interval: i64::from(r.check_interval),
-                    max_time: r.max_time,
-                    strain_cap: r.strain_cap,
-                },
-            },
+            sample: RawSample::from(&self.sample),
+            material: RawMaterial::from(m),
+            numerics: RawNumerics::from(&self.numerics),
             stages: self
                 .stages
                 .iter()
@@ -512,24 +439,18 @@ impl Scene {
                 path: self.output.path.as_ref().map(|p| p.display().to_string()),
             },
             recording: RawRecording {
-                file: Some(self.recording.file.clone()),
-                particles: Some(self.recording.particles.spelling()),
-                contacts: Some(self.recording.contacts.spelling()),
-                membrane: Some(self.recording.membrane.spelling()),
-                state: Some(self.recording.state.spelling()),
-                checkpoint: Some(self.recording.checkpoint.spelling()),
-                compression: Some(self.recording.compression.spelling()),
-                chunk_kib: Some(i64::from(self.recording.chunk_kib)),
-                buffer_mib: Some(i64::from(self.recording.buffer_mib)),
-                drop_when_behind: Some(self.recording.drop_when_behind.clone()),
+                file: Some(recording.file.clone()),
+                particles: Some(recording.particles.spelling()),
+                contacts: Some(recording.contacts.spelling()),
+                membrane: Some(recording.membrane.spelling()),
+                state: Some(recording.state.spelling()),
+                checkpoint: Some(recording.checkpoint.spelling()),
+                compression: Some(recording.compression.spelling()),
+                chunk_kib: Some(i64::from(recording.chunk_kib)),
+                buffer_mib: Some(i64::from(recording.buffer_mib)),
+                drop_when_behind: Some(recording.drop_when_behind.clone()),
             },
-            probe: self.probe.map(|p| RawProbe {
-                directions: i64::from(p.directions),
-                magnitude: p.magnitude,
-                ramp_time: p.ramp_time,
-                hold_time: p.hold_time,
-                noise: p.noise,
-            }),
+            probe: self.probe.as_ref().map(RawProbe::from),
             failure: self.failure.as_ref().map(|f| RawFailure {
                 pressures: f.pressures.iter().map(|&p| m.mpa(p)).collect(),
                 tolerance: f.tolerance,
