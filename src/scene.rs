@@ -117,6 +117,7 @@
 
 mod error;
 mod raw;
+mod rules;
 mod sections;
 mod validate;
 

@@ -48,3 +48,18 @@ pub enum SceneError {
 fn list_problems(problems: &[Problem]) -> String {
     problems.iter().map(|p| format!("\n  - {p}")).collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn problem_display() {
+        let p = Problem {
+            key: "material.mu".into(),
+            value: "-0.1".into(),
+            allowed: "μ ≥ 0".into(),
+        };
+        assert_eq!(p.to_string(), "material.mu = -0.1: allowed μ ≥ 0");
+    }
+}

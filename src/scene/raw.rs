@@ -8,6 +8,7 @@ use std::f64::consts::PI;
 use serde::{Deserialize, Serialize};
 
 use super::Scene;
+use super::rules::count_or_one;
 use super::sections::{DEFAULT_RAMP_TIME, Material, Numerics, Probe, Relaxation, Stage, StageKind};
 use crate::dynamics::IntegratorKind;
 use crate::protocol::loading::{MembraneAtStageStart, MembraneReference};
@@ -97,6 +98,19 @@ pub(super) struct RawFailure {
     pub(super) q_over_p_max: f64,
     #[serde(default = "default_ramp_time")]
     pub(super) ramp_time: f64,
+}
+
+/// Once [`rules::PROBE`](super::rules::PROBE) holds.
+impl From<&RawProbe> for Probe {
+    fn from(raw: &RawProbe) -> Self {
+        Probe {
+            directions: count_or_one(raw.directions),
+            magnitude: raw.magnitude,
+            ramp_time: raw.ramp_time,
+            hold_time: raw.hold_time,
+            noise: raw.noise,
+        }
+    }
 }
 
 fn default_failure_tolerance() -> f64 {
@@ -226,6 +240,21 @@ pub(super) struct RawNumerics {
     pub(super) relaxation: RawRelaxation,
 }
 
+/// Once [`rules::MATERIAL`](super::rules::MATERIAL) holds.
+impl From<&RawMaterial> for Material {
+    fn from(raw: &RawMaterial) -> Self {
+        Material {
+            k_n_mpa: raw.k_n,
+            gamma: raw.gamma,
+            mu: raw.mu,
+            zeta: raw.zeta,
+            lambda: raw.lambda,
+            theta_th: PI * raw.theta_th_over_pi,
+            allow_large_overlap: raw.allow_large_overlap,
+        }
+    }
+}
+
 impl Default for RawNumerics {
     fn default() -> Self {
         RawNumerics::from(&Numerics::default())
@@ -258,6 +287,30 @@ pub(super) struct RawRelaxation {
     pub(super) strain_cap: f64,
 }
 
+/// Once [`rules::NUMERICS`](super::rules::NUMERICS) holds.
+impl From<&RawNumerics> for Numerics {
+    fn from(raw: &RawNumerics) -> Self {
+        let r = &raw.relaxation;
+        Numerics {
+            integrator: raw.integrator,
+            steps_per_period: raw.steps_per_period,
+            skin: raw.skin,
+            max_overlap_fraction: raw.max_overlap_fraction,
+            membrane_interval: count_or_one(raw.membrane_interval),
+            ramp: raw.ramp,
+            membrane_at_stage_start: raw.membrane_at_stage_start,
+            membrane_reference: raw.membrane_reference,
+            relaxation: Relaxation {
+                force_tolerance: r.force_tolerance,
+                kinetic_tolerance: r.kinetic_tolerance,
+                check_interval: count_or_one(r.check_interval),
+                max_time: r.max_time,
+                strain_cap: r.strain_cap,
+            },
+        }
+    }
+}
+
 impl Default for RawRelaxation {
     fn default() -> Self {
         RawRelaxation::from(&Relaxation::default())
@@ -276,7 +329,8 @@ impl From<&Relaxation> for RawRelaxation {
     }
 }
 
-/// Declares `RawStage`, one stage table as serde reads it.
+/// Declares `RawStage`, one stage table as serde reads it, and its conversions from and to a
+/// [`Stage`]: one line per loading kind with its stress keys.
 ///
 /// Internally tagged by `kind`; `deny_unknown_fields` applies to each variant's own keys, so a
 /// key another kind would accept (e.g. `sigma3` in an `axial` stage) is refused by name.
@@ -309,6 +363,39 @@ macro_rules! raw_stage {
                 #[serde(default, deserialize_with = "keyed::name")]
                 name: Option<String>,
             },
+        }
+
+        impl RawStage {
+            /// The stage in the file's form, its stresses in MPa and every key written out.
+            fn from_stage(stage: &Stage, material: &Material) -> RawStage {
+                let name = Some(stage.name.clone());
+                match stage.kind {
+                    $(StageKind::$kind { $($stress),+ } => RawStage::$kind {
+                        $($stress: material.mpa($stress),)+
+                        name,
+                        ramp_time: Some(stage.ramp_time),
+                        relax: Some(stage.relax),
+                    },)+
+                    StageKind::Relax => RawStage::Relax { name },
+                }
+            }
+
+            /// The stage's kind, each stress (MPa) turned into the kind's by `stress(key, mpa)`,
+            /// and the keys the file may leave out: name, ramp time, relax.
+            pub(super) fn into_parts(
+                self,
+                mut stress: impl FnMut(&str, f64) -> f64,
+            ) -> (StageKind, Option<String>, Option<f64>, Option<bool>) {
+                match self {
+                    $(RawStage::$kind { $($stress,)+ name, ramp_time, relax } => (
+                        StageKind::$kind { $($stress: stress(stringify!($stress), $stress)),+ },
+                        name,
+                        ramp_time,
+                        relax,
+                    ),)+
+                    RawStage::Relax { name } => (StageKind::Relax, name, None, None),
+                }
+            }
         }
     };
 }
@@ -380,42 +467,6 @@ pub(super) struct RawRecording {
 pub(super) struct RawOutput {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub(super) path: Option<String>,
-}
-
-impl RawStage {
-    fn from_stage(stage: &Stage, material: &Material) -> RawStage {
-        let name = Some(stage.name.clone());
-        let ramp_time = Some(stage.ramp_time);
-        let relax = Some(stage.relax);
-        match stage.kind {
-            StageKind::Isotropic { pressure } => RawStage::Isotropic {
-                pressure: material.mpa(pressure),
-                name,
-                ramp_time,
-                relax,
-            },
-            StageKind::Axial { sigma1 } => RawStage::Axial {
-                sigma1: material.mpa(sigma1),
-                name,
-                ramp_time,
-                relax,
-            },
-            StageKind::Lateral { sigma3 } => RawStage::Lateral {
-                sigma3: material.mpa(sigma3),
-                name,
-                ramp_time,
-                relax,
-            },
-            StageKind::Stress { sigma1, sigma3 } => RawStage::Stress {
-                sigma1: material.mpa(sigma1),
-                sigma3: material.mpa(sigma3),
-                name,
-                ramp_time,
-                relax,
-            },
-            StageKind::Relax => RawStage::Relax { name },
-        }
-    }
 }
 
 impl Scene {

@@ -1,100 +1,25 @@
 //! Stage 2 of reading a scene: validation of the raw file into a [`Scene`], collecting every
-//! problem of the file at once.
+//! problem of the file at once, section by section in the order of the file's documentation.
+//! The range of each number is a rule of [`super::rules`]; what involves several keys or a list
+//! (stresses against k_n, the stages, the recording's topics) is checked here.
 
 use std::collections::HashSet;
-use std::f64::consts::PI;
 use std::path::PathBuf;
 
-use super::error::{Problem, SceneError};
+use super::error::SceneError;
 use super::raw::{
     RawFailure, RawMaterial, RawNumerics, RawProbe, RawRecording, RawSample, RawScene, RawStage,
     RawStudy,
 };
+use super::rules::{self, Checker, format_real};
 use super::sections::{
-    DEFAULT_RAMP_TIME, FailureSearch, Material, Numerics, Output, Probe, Recording, Relaxation,
-    Stage, StageKind, StudySpec, TopicPolicy,
+    DEFAULT_RAMP_TIME, FailureSearch, Material, Numerics, Output, Probe, Recording, Stage,
+    StageKind, StudySpec, TopicPolicy,
 };
 use super::{MAX_STRESS_OVER_K_N, MIN_STRESS_OVER_K_N, Scene};
 use crate::math::Real;
 use crate::record::Compression;
 use crate::sample::{MAX_CELLS, SampleSpec};
-
-/// Collects problems; each check returns the value so that building the scene reads as one pass.
-#[derive(Default)]
-struct Checker {
-    problems: Vec<Problem>,
-}
-
-impl Checker {
-    fn push(
-        &mut self,
-        key: impl Into<String>,
-        value: impl Into<String>,
-        allowed: impl Into<String>,
-    ) {
-        self.problems.push(Problem {
-            key: key.into(),
-            value: value.into(),
-            allowed: allowed.into(),
-        });
-    }
-
-    /// A real number that must be finite and satisfy `ok`.
-    fn real(&mut self, key: &str, value: f64, ok: impl Fn(f64) -> bool, allowed: &str) -> f64 {
-        if !value.is_finite() {
-            self.push(
-                key,
-                format_real(value),
-                format!("a finite number, {allowed}"),
-            );
-        } else if !ok(value) {
-            self.push(key, format_real(value), allowed);
-        }
-        value
-    }
-
-    fn positive(&mut self, key: &str, value: f64, allowed: &str) -> f64 {
-        self.real(key, value, |x| x > 0.0, allowed)
-    }
-
-    /// A count read as a TOML integer that must lie in `1..=u32::MAX` (1 stands in when not).
-    fn count(&mut self, key: &str, value: i64, allowed: &str) -> u32 {
-        match u32::try_from(value) {
-            Ok(v) if v >= 1 => v,
-            _ => {
-                self.push(key, value.to_string(), allowed);
-                1
-            }
-        }
-    }
-}
-
-/// Shortest representation that reads back to the same f64 (`inf`, `-inf`, `NaN` as Rust spells
-/// them).
-fn format_real(value: f64) -> String {
-    // Rust's shortest round-trip form; in exponent form outside [1e-9, 1e16), where the plain
-    // one prints hundreds of digits (1e308 MPa).
-    if value == 0.0 || !value.is_finite() || (1e-9..1e16).contains(&value.abs()) {
-        format!("{value}")
-    } else {
-        format!("{value:e}")
-    }
-}
-
-/// A percentage with one decimal, or more when one decimal would round it onto the 1 % limit.
-fn format_percent(fraction: f64, limit_percent: f64) -> String {
-    let percent = 100.0 * fraction;
-    for decimals in 1..=6 {
-        let text = format!("{percent:.decimals$}");
-        if text
-            .parse::<f64>()
-            .is_ok_and(|shown| shown != limit_percent)
-        {
-            return text;
-        }
-    }
-    format!("{percent}")
-}
 
 impl RawScene<RawStage> {
     pub(super) fn validate(self, source: &str, origin: &str) -> Result<Scene, SceneError> {
@@ -176,18 +101,8 @@ impl RawScene<RawStage> {
 }
 
 fn validate_probe(check: &mut Checker, raw: &RawProbe) -> Probe {
-    Probe {
-        directions: check.count("probe.directions", raw.directions, "directions ≥ 1"),
-        magnitude: check.real(
-            "probe.magnitude",
-            raw.magnitude,
-            |x| x > 0.0 && x <= 0.1,
-            "0 < |dσ|/p ≤ 0.1 (an increment, not a new stress state)",
-        ),
-        ramp_time: check.positive("probe.ramp_time", raw.ramp_time, "ramp_time > 0 (t0)"),
-        hold_time: check.positive("probe.hold_time", raw.hold_time, "hold_time > 0 (t0)"),
-        noise: raw.noise,
-    }
+    check.rules(raw, &rules::PROBE);
+    Probe::from(raw)
 }
 
 fn validate_failure(
@@ -195,38 +110,17 @@ fn validate_failure(
     raw: &RawFailure,
     material: &RawMaterial,
 ) -> FailureSearch {
-    let k_n = (material.k_n.is_finite() && material.k_n > 0.0).then_some(material.k_n);
-    let q_over_p_max = check.real(
-        "failure.q_over_p_max",
-        raw.q_over_p_max,
-        |x| x > 0.0 && x <= 1.0,
-        "0 < q/p ≤ 1 (q = p means σ3 = 0; the membrane cannot pull)",
+    check.rules(raw, &rules::FAILURE_BRACKET);
+    // The largest stress of the search is σ1 = p + q_max.
+    let pressures = validate_pressures(
+        check,
+        "failure.pressures",
+        &raw.pressures,
+        true,
+        raw.q_over_p_max.clamp(0.0, 1.0),
+        "failure.q_over_p_max), the largest σ1 of the search",
+        material,
     );
-    if raw.pressures.is_empty() {
-        check.push(
-            "failure.pressures",
-            "[]",
-            "at least one pressure p > 0 (MPa)",
-        );
-    }
-    let mut pressures = Vec::with_capacity(raw.pressures.len());
-    for (k, &p) in raw.pressures.iter().enumerate() {
-        let key = format!("failure.pressures[{k}]");
-        if !(p.is_finite() && p > 0.0) {
-            check.push(&key, format!("{} MPa", format_real(p)), "p > 0 (MPa)");
-            continue;
-        }
-        // The largest stress of the search is σ1 = p + q_max.
-        let top = p * (1.0 + q_over_p_max.clamp(0.0, 1.0));
-        check_stress(
-            check,
-            &format!("{key} · (1 + failure.q_over_p_max), the largest σ1 of the search,"),
-            top,
-            k_n,
-            material.allow_large_overlap,
-        );
-        pressures.push(k_n.map_or(0.0, |k_n| p / k_n));
-    }
     if pressures.windows(2).any(|w| w[1] <= w[0]) {
         check.push(
             "failure.pressures",
@@ -234,21 +128,16 @@ fn validate_failure(
             "pressures in ascending order without repeats",
         );
     }
+    check.rules(raw, &rules::FAILURE);
     FailureSearch {
         pressures,
-        tolerance: check.real(
-            "failure.tolerance",
-            raw.tolerance,
-            |x| x > 0.0 && x < 1.0,
-            "0 < tolerance < 1 (units of p)",
-        ),
-        q_over_p_max,
-        ramp_time: check.positive("failure.ramp_time", raw.ramp_time, "ramp_time > 0 (t0)"),
+        tolerance: raw.tolerance,
+        q_over_p_max: raw.q_over_p_max,
+        ramp_time: raw.ramp_time,
     }
 }
 
 fn validate_study(check: &mut Checker, raw: &RawStudy, material: &RawMaterial) -> StudySpec {
-    let k_n = (material.k_n.is_finite() && material.k_n > 0.0).then_some(material.k_n);
     let mut seeds = Vec::new();
     if raw.seeds.is_empty() {
         check.push("study.seeds", "[]", "at least one seed ≥ 0");
@@ -260,61 +149,87 @@ fn validate_study(check: &mut Checker, raw: &RawStudy, material: &RawMaterial) -
             Err(_) => check.push(format!("study.seeds[{k}]"), seed.to_string(), "seed ≥ 0"),
         }
     }
-    let mut q_over_p = Vec::new();
     if raw.q_over_p.is_empty() {
         check.push("study.q_over_p", "[]", "at least one ratio 0 ≤ q/p < 1");
     }
     for (k, &r) in raw.q_over_p.iter().enumerate() {
-        q_over_p.push(check.real(
+        check.real(
             &format!("study.q_over_p[{k}]"),
             r,
-            |x| (0.0..1.0).contains(&x),
+            rules::RATIO,
             "0 ≤ q/p < 1",
-        ));
+        );
     }
-    let top = q_over_p.iter().copied().fold(0.0, Real::max);
-    let mut pressures = |key: &str, list: &[f64], top: Real, required: bool| -> Vec<Real> {
-        if required && list.is_empty() {
-            check.push(key, "[]", "at least one pressure p > 0 (MPa)");
-        }
-        let mut out = Vec::new();
-        for (k, &p) in list.iter().enumerate() {
-            let key = format!("{key}[{k}]");
-            if !(p.is_finite() && p > 0.0) {
-                check.push(&key, format!("{} MPa", format_real(p)), "p > 0 (MPa)");
-                continue;
-            }
-            check_stress(
-                check,
-                &format!("{key} · (1 + q/p), the largest σ1 it reaches,"),
-                p * (1.0 + top),
-                k_n,
-                material.allow_large_overlap,
-            );
-            out.push(k_n.map_or(0.0, |k_n| p / k_n));
-        }
-        out
-    };
-    let probe_pressures = pressures("study.pressures", &raw.pressures, top, true);
-    let failure_pressures = pressures(
+    let top = raw.q_over_p.iter().copied().fold(0.0, Real::max);
+    let reaches = "q/p), the largest σ1 it reaches";
+    let pressures = validate_pressures(
+        check,
+        "study.pressures",
+        &raw.pressures,
+        true,
+        top,
+        reaches,
+        material,
+    );
+    let failure_pressures = validate_pressures(
+        check,
         "study.failure_pressures",
         &raw.failure_pressures,
-        1.0,
         false,
+        1.0,
+        reaches,
+        material,
     );
+    check.rules(raw, &rules::STUDY);
     StudySpec {
         seeds,
-        pressures: probe_pressures,
-        q_over_p,
+        pressures,
+        q_over_p: raw.q_over_p.clone(),
         failure_pressures,
-        failure_tolerance: check.real(
-            "study.failure_tolerance",
-            raw.failure_tolerance,
-            |x| x > 0.0 && x < 1.0,
-            "0 < tolerance < 1 (units of p)",
-        ),
-        ramp_time: check.positive("study.ramp_time", raw.ramp_time, "ramp_time > 0 (t0)"),
+        failure_tolerance: raw.failure_tolerance,
+        ramp_time: raw.ramp_time,
     }
+}
+
+/// A list of pressures p in MPa, as σ/k_n: each > 0, and the largest σ1 it drives the sample
+/// to, p · (1 + q/p) at the largest `q_over_p`, a stress the scene may apply. That σ1 is named
+/// in the message as "key[k] · (1 + `reaches`,". A `required` list may not be empty.
+fn validate_pressures(
+    check: &mut Checker,
+    key: &str,
+    list: &[f64],
+    required: bool,
+    q_over_p: Real,
+    reaches: &str,
+    material: &RawMaterial,
+) -> Vec<Real> {
+    let k_n = valid_k_n(material);
+    if required && list.is_empty() {
+        check.push(key, "[]", "at least one pressure p > 0 (MPa)");
+    }
+    let mut pressures = Vec::with_capacity(list.len());
+    for (k, &p) in list.iter().enumerate() {
+        let key = format!("{key}[{k}]");
+        if !(p.is_finite() && p > 0.0) {
+            check.push(&key, format!("{} MPa", format_real(p)), "p > 0 (MPa)");
+            continue;
+        }
+        check_stress(
+            check,
+            &format!("{key} · (1 + {reaches},"),
+            p * (1.0 + q_over_p),
+            k_n,
+            material.allow_large_overlap,
+        );
+        pressures.push(k_n.map_or(0.0, |k_n| p / k_n));
+    }
+    pressures
+}
+
+/// k_n when it is valid: the ratio σ/k_n is only meaningful then (a bad k_n is reported on its
+/// own).
+fn valid_k_n(material: &RawMaterial) -> Option<f64> {
+    (material.k_n.is_finite() && material.k_n > 0.0).then_some(material.k_n)
 }
 
 fn validate_sample(check: &mut Checker, raw: &RawSample) -> SampleSpec {
@@ -354,80 +269,13 @@ fn validate_sample(check: &mut Checker, raw: &RawSample) -> SampleSpec {
 }
 
 fn validate_material(check: &mut Checker, raw: &RawMaterial) -> Material {
-    Material {
-        k_n_mpa: check.positive("material.k_n", raw.k_n, "k_n > 0 (MPa)"),
-        gamma: check.real("material.gamma", raw.gamma, |x| x >= 0.0, "γ ≥ 0"),
-        mu: check.real("material.mu", raw.mu, |x| x >= 0.0, "μ ≥ 0"),
-        zeta: check.positive("material.zeta", raw.zeta, "ζ = k_t/k_n > 0"),
-        lambda: check.real(
-            "material.lambda",
-            raw.lambda,
-            |x| x > 0.0 && x <= 1.0,
-            "0 < λ ≤ 1 (λ = t_s/t0; Table I: 8e-4)",
-        ),
-        theta_th: PI
-            * check.real(
-                "material.theta_th_over_pi",
-                raw.theta_th_over_pi,
-                |x| x > 0.0 && x <= 1.0,
-                "0 < θ_th/π ≤ 1 (θ_th in units of π; Table I: 0.25, 1 gives the convex hull)",
-            ),
-        allow_large_overlap: raw.allow_large_overlap,
-    }
+    check.rules(raw, &rules::MATERIAL);
+    Material::from(raw)
 }
 
 fn validate_numerics(check: &mut Checker, raw: &RawNumerics) -> Numerics {
-    let r = &raw.relaxation;
-    Numerics {
-        integrator: raw.integrator,
-        steps_per_period: check.positive(
-            "numerics.steps_per_period",
-            raw.steps_per_period,
-            "steps_per_period > 0 (dt = λ / steps_per_period)",
-        ),
-        skin: check.positive("numerics.skin", raw.skin, "skin > 0 (in units of ℓ0)"),
-        max_overlap_fraction: check.real(
-            "numerics.max_overlap_fraction",
-            raw.max_overlap_fraction,
-            |x| x > 0.0 && x <= 1.0,
-            "0 < max_overlap_fraction ≤ 1",
-        ),
-        membrane_interval: check.count(
-            "numerics.membrane_interval",
-            raw.membrane_interval,
-            &format!("1 ≤ membrane_interval ≤ {} steps", u32::MAX),
-        ),
-        ramp: raw.ramp,
-        membrane_at_stage_start: raw.membrane_at_stage_start,
-        membrane_reference: raw.membrane_reference,
-        relaxation: Relaxation {
-            force_tolerance: check.positive(
-                "numerics.relaxation.force_tolerance",
-                r.force_tolerance,
-                "force_tolerance > 0",
-            ),
-            kinetic_tolerance: check.positive(
-                "numerics.relaxation.kinetic_tolerance",
-                r.kinetic_tolerance,
-                "kinetic_tolerance > 0",
-            ),
-            check_interval: check.count(
-                "numerics.relaxation.check_interval",
-                r.check_interval,
-                &format!("1 ≤ check_interval ≤ {} steps", u32::MAX),
-            ),
-            max_time: check.positive(
-                "numerics.relaxation.max_time",
-                r.max_time,
-                "max_time > 0 (in units of t0)",
-            ),
-            strain_cap: check.positive(
-                "numerics.relaxation.strain_cap",
-                r.strain_cap,
-                "strain_cap > 0",
-            ),
-        },
-    }
+    check.rules(raw, &rules::NUMERICS);
+    Numerics::from(raw)
 }
 
 fn validate_stages(check: &mut Checker, raw: Vec<RawStage>, material: &RawMaterial) -> Vec<Stage> {
@@ -439,63 +287,22 @@ fn validate_stages(check: &mut Checker, raw: Vec<RawStage>, material: &RawMateri
         );
         return Vec::new();
     }
-    // The ratio σ/k_n is only meaningful with a valid k_n (a bad k_n is reported on its own).
-    let k_n = (material.k_n.is_finite() && material.k_n > 0.0).then_some(material.k_n);
+    let k_n = valid_k_n(material);
     let mut names = HashSet::new();
     let mut stages = Vec::with_capacity(raw.len());
 
     for (index, stage) in raw.into_iter().enumerate() {
         let key = |field: &str| format!("stages[{index}].{field}");
-        let mut stress = |field: &str, mpa: f64| {
+        let (kind, name, ramp_time, relax) = stage.into_parts(|field, mpa| {
             check_stress(check, &key(field), mpa, k_n, material.allow_large_overlap)
-        };
-        let (kind, name, ramp_time, relax) = match stage {
-            RawStage::Isotropic {
-                pressure,
-                name,
-                ramp_time,
-                relax,
-            } => {
-                let pressure = stress("pressure", pressure);
-                (StageKind::Isotropic { pressure }, name, ramp_time, relax)
-            }
-            RawStage::Axial {
-                sigma1,
-                name,
-                ramp_time,
-                relax,
-            } => {
-                let sigma1 = stress("sigma1", sigma1);
-                (StageKind::Axial { sigma1 }, name, ramp_time, relax)
-            }
-            RawStage::Lateral {
-                sigma3,
-                name,
-                ramp_time,
-                relax,
-            } => {
-                let sigma3 = stress("sigma3", sigma3);
-                (StageKind::Lateral { sigma3 }, name, ramp_time, relax)
-            }
-            RawStage::Stress {
-                sigma1,
-                sigma3,
-                name,
-                ramp_time,
-                relax,
-            } => {
-                let sigma1 = stress("sigma1", sigma1);
-                let sigma3 = stress("sigma3", sigma3);
-                (StageKind::Stress { sigma1, sigma3 }, name, ramp_time, relax)
-            }
-            RawStage::Relax { name } => (StageKind::Relax, name, None, None),
-        };
+        });
 
         let ramp_time = match kind {
             StageKind::Relax => 0.0,
-            _ => check.positive(
+            _ => check.real(
                 &key("ramp_time"),
                 ramp_time.unwrap_or(DEFAULT_RAMP_TIME),
+                rules::POSITIVE,
                 "ramp_time > 0 (in units of t0)",
             ),
         };
@@ -570,7 +377,7 @@ fn check_stress(
         );
     } else if let Some(k_n) = k_n
         && mpa > 0.0
-        && !(over_k_n >= MIN_STRESS_OVER_K_N)
+        && over_k_n < MIN_STRESS_OVER_K_N
     {
         check.push(
             key,
@@ -587,6 +394,21 @@ fn check_stress(
         );
     }
     over_k_n
+}
+
+/// A percentage with one decimal, or more when one decimal would round it onto the 1 % limit.
+fn format_percent(fraction: f64, limit_percent: f64) -> String {
+    let percent = 100.0 * fraction;
+    for decimals in 1..=6 {
+        let text = format!("{percent:.decimals$}");
+        if text
+            .parse::<f64>()
+            .is_ok_and(|shown| shown != limit_percent)
+        {
+            return text;
+        }
+    }
+    format!("{percent}")
 }
 
 fn validate_recording(check: &mut Checker, raw: &RawRecording) -> Recording {
@@ -730,15 +552,5 @@ mod tests {
         assert_eq!(format_percent(0.02, 1.0), "2.0");
         assert_eq!(format_percent(0.010004, 1.0), "1.0004");
         assert_eq!(format_percent(0.0125, 1.0), "1.2");
-    }
-
-    #[test]
-    fn problem_display() {
-        let p = Problem {
-            key: "material.mu".into(),
-            value: "-0.1".into(),
-            allowed: "μ ≥ 0".into(),
-        };
-        assert_eq!(p.to_string(), "material.mu = -0.1: allowed μ ≥ 0");
     }
 }
