@@ -37,16 +37,17 @@
 
 pub mod colour;
 mod convert;
+mod item;
 #[cfg(feature = "viewer")]
 mod rerun_sink;
 
 use std::path::PathBuf;
 
 pub use convert::{
-    Arrows, CHAIN_MAX_RADIUS, CHAIN_MEAN_RADIUS, ColorBy, ConvertError, Converter,
-    LOAD_ARROW_FRACTION, Level, Plot, Points, Radii, Stamp, Strips, entity, palette,
+    CHAIN_MAX_RADIUS, CHAIN_MEAN_RADIUS, ColorBy, ConvertError, Converter, LOAD_ARROW_FRACTION,
+    bound,
 };
-pub use convert::{Item, bound};
+pub use item::{Arrows, Item, Level, Plot, Points, Radii, Stamp, Strips, entity, palette};
 #[cfg(feature = "viewer")]
 pub use rerun_sink::{RerunSink, Target, blueprint, viewer_on_path};
 

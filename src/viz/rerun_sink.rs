@@ -13,7 +13,7 @@ use rerun::{
     Scalars, SeriesLines, TextLog, TimeCell, Transform3D,
 };
 
-use super::convert::{Item, Level, Plot, Radii, Stamp, Strips, entity};
+use super::item::{Item, Level, Plot, Radii, Stamp, Strips, entity};
 use super::{Sink, VizError};
 
 /// Application id: the viewer keeps one blueprint per application.
