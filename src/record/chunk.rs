@@ -371,6 +371,19 @@ pub(crate) fn inner_records(records: &[u8]) -> impl Iterator<Item = Result<Inner
     })
 }
 
+/// Hands every record of a decompressed chunk to `take`, in order, up to the first that fails;
+/// the error says where inside the chunk.
+pub(crate) fn take_records(
+    records: &[u8],
+    mut take: impl FnMut(&Inner<'_>) -> Result<(), String>,
+) -> Result<(), String> {
+    for inner in inner_records(records) {
+        let inner = inner?;
+        take(&inner).map_err(|what| format!("record at byte {} of the chunk: {what}", inner.at))?;
+    }
+    Ok(())
+}
+
 /// A message record's header and data.
 pub(crate) fn message(body: &[u8]) -> Option<(MessageHeader, &[u8])> {
     if body.len() < MESSAGE_HEADER_LEN {

@@ -5,6 +5,10 @@
 //! and reports the [`Truncation`]. Message iterators read the file in order, which for
 //! polypack's writer is time order, skipping without decompression the chunks that end before
 //! the time asked for or (with a summary) that hold none of the topics asked for.
+//!
+//! The framing is read by `record::chunk`; `scan` is the one pass over the data section,
+//! `stream` the iterators, `records` the parse of schemas, channels and attachments that
+//! all of them share.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -18,10 +22,11 @@ use super::METADATA_NAME;
 use super::chunk::{HEAD_LEN, MAGIC, MAX_RECORD, RecordReader, Step, inner_records};
 use super::error::{Corruption, RecordError, Truncation};
 
+mod records;
 mod scan;
 mod stream;
 
-use scan::parse_attachment;
+use records::{Naming, Schemas, naming, parse_attachment};
 pub use stream::{FrameAt, Frames, Messages};
 
 /// A protobuf message type that can be read from a channel: every type in
@@ -111,7 +116,7 @@ pub struct Recording {
     summary: bool,
     profile: String,
     library: String,
-    schemas: HashMap<u16, (String, String)>,
+    schemas: Schemas,
     channels: Vec<ChannelInfo>,
     metadata: Vec<MetadataRecord>,
     attachments: Vec<AttachmentRecord>,
@@ -132,7 +137,7 @@ impl Recording {
             summary: false,
             profile: String::new(),
             library: String::new(),
-            schemas: HashMap::new(),
+            schemas: Schemas::new(),
             channels: Vec::new(),
             metadata: Vec::new(),
             attachments: Vec::new(),
@@ -285,7 +290,7 @@ impl Recording {
         let Ok(summary) = read_summary(file, &footer) else {
             return false;
         };
-        let mut schemas = HashMap::new();
+        let mut schemas = Schemas::new();
         let mut channels = Vec::new();
         let mut stats = None;
         let mut chunk_channels = HashMap::new();
@@ -294,14 +299,22 @@ impl Recording {
         let mut metadata_indexes = Vec::new();
         for inner in inner_records(&summary) {
             let Ok(inner) = inner else { return false };
+            match naming(inner.opcode, inner.body) {
+                Ok(Some(Naming::Schema(schema))) => {
+                    schemas.insert(schema.id, (schema.name, schema.encoding));
+                    continue;
+                }
+                Ok(Some(Naming::Channel(c))) => {
+                    channels.push(c);
+                    continue;
+                }
+                Ok(None) => {}
+                Err(_) => return false,
+            }
             let Ok(record) = mcap::parse_record(inner.opcode, inner.body) else {
                 return false;
             };
             match record {
-                Record::Schema { header, .. } => {
-                    schemas.insert(header.id, (header.name, header.encoding));
-                }
-                Record::Channel(c) => channels.push(c),
                 Record::Statistics(s) => stats = Some(s),
                 Record::ChunkIndex(index) => {
                     chunks += 1;
@@ -342,18 +355,10 @@ impl Recording {
         self.channels = channels
             .into_iter()
             .map(|c| {
-                let (schema_name, schema_encoding) =
-                    schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                ChannelInfo {
-                    id: c.id,
-                    message_count: stats
-                        .as_ref()
-                        .map(|s| s.channel_message_counts.get(&c.id).copied().unwrap_or(0)),
-                    topic: c.topic,
-                    schema_name,
-                    schema_encoding,
-                    message_encoding: c.message_encoding,
-                }
+                let count = stats
+                    .as_ref()
+                    .map(|s| s.channel_message_counts.get(&c.id).copied().unwrap_or(0));
+                ChannelInfo::new(c, &schemas, count)
             })
             .collect();
         self.statistics = stats.map(|s| Statistics {

@@ -7,11 +7,12 @@ use std::ops::Range;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use mcap::records::{Record, op};
+use mcap::records::op;
 
+use super::records::{Naming, naming};
 use super::{RecordMessage, Recording, clone_open_error};
 use crate::record::chunk::{
-    ChunkDecoder, HEAD_LEN, MAGIC, RecordReader, Step, inner_records, message,
+    ChunkDecoder, HEAD_LEN, MAGIC, RecordReader, Step, message, take_records,
 };
 use crate::record::error::RecordError;
 use crate::record::frame::{Frame, FrameKind};
@@ -53,8 +54,10 @@ impl Recording {
         }
         Messages {
             path: self.path.clone(),
-            cursor: cursor.ok(),
-            error,
+            source: Source {
+                cursor: cursor.ok(),
+                error,
+            },
             topic: topic.to_owned(),
             requested,
             _message: PhantomData,
@@ -106,8 +109,10 @@ impl Recording {
         Frames {
             path: self.path.clone(),
             topics: topics.iter().map(|t| (*t).to_owned()).collect(),
-            cursor: cursor.ok(),
-            error,
+            source: Source {
+                cursor: cursor.ok(),
+                error,
+            },
             kinds,
         }
     }
@@ -325,59 +330,71 @@ impl Cursor {
     }
 
     fn take_chunk(&mut self, records: &[u8]) -> Result<(), String> {
-        for inner in inner_records(records) {
-            let inner = inner?;
+        take_records(records, |inner| {
             let start = inner.at + HEAD_LEN as usize;
             self.take(inner.opcode, inner.body, start..start + inner.body.len())
-                .map_err(|what| format!("record at byte {} of the chunk: {what}", inner.at))?;
-        }
-        Ok(())
+        })
     }
 
     /// One record; `range` is where its body sits in the buffer that will be `self.records`.
     fn take(&mut self, opcode: u8, body: &[u8], range: Range<usize>) -> Result<(), String> {
-        match opcode {
-            op::MESSAGE => {
-                let (header, _) = message(body).ok_or("message record too short")?;
-                if header.log_time >= self.from && self.channels.contains_key(&header.channel_id) {
-                    self.pending.push_back(Pending::Message {
-                        channel: header.channel_id,
-                        log_time: header.log_time,
-                        data: range.start + 22..range.end,
-                    });
+        if opcode == op::MESSAGE {
+            let (header, _) = message(body).ok_or("message record too short")?;
+            if header.log_time >= self.from && self.channels.contains_key(&header.channel_id) {
+                self.pending.push_back(Pending::Message {
+                    channel: header.channel_id,
+                    log_time: header.log_time,
+                    data: range.start + 22..range.end,
+                });
+            }
+            return Ok(());
+        }
+        match naming(opcode, body)? {
+            Some(Naming::Schema(schema)) => {
+                self.schemas.insert(schema.id, schema.name);
+            }
+            Some(Naming::Channel(c)) => {
+                if let Some(slot) = self.topics.iter().position(|t| *t == c.topic)
+                    && self.channels.insert(c.id, slot).is_none()
+                {
+                    let schema = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                    self.channel_schemas.insert(c.id, schema);
+                    self.pending.push_back(Pending::Channel { channel: c.id });
                 }
             }
-            op::SCHEMA => match mcap::parse_record(opcode, body) {
-                Ok(Record::Schema { header, .. }) => {
-                    self.schemas.insert(header.id, header.name);
-                }
-                Ok(_) => {}
-                Err(e) => return Err(format!("schema record: {e}")),
-            },
-            op::CHANNEL => match mcap::parse_record(opcode, body) {
-                Ok(Record::Channel(c)) => {
-                    if let Some(slot) = self.topics.iter().position(|t| *t == c.topic)
-                        && self.channels.insert(c.id, slot).is_none()
-                    {
-                        let schema = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                        self.channel_schemas.insert(c.id, schema);
-                        self.pending.push_back(Pending::Channel { channel: c.id });
-                    }
-                }
-                Ok(_) => {}
-                Err(e) => return Err(format!("channel record: {e}")),
-            },
-            _ => {}
+            None => {}
         }
         Ok(())
+    }
+}
+
+/// Where the typed iterators get raw records: an error found before reading, reported first
+/// and last, or the cursor.
+struct Source {
+    cursor: Option<Cursor>,
+    error: Option<RecordError>,
+}
+
+impl Source {
+    fn next_raw(&mut self) -> Option<Result<Raw<'_>, RecordError>> {
+        if let Some(err) = self.error.take() {
+            self.cursor = None;
+            return Some(Err(err));
+        }
+        self.cursor.as_mut()?.next_raw()
+    }
+
+    /// Ends the iteration with `err`.
+    fn fail<T>(&mut self, err: RecordError) -> Option<Result<T, RecordError>> {
+        self.cursor = None;
+        Some(Err(err))
     }
 }
 
 /// Decoded messages of one topic: `(log_time, message)`. See [`Recording::messages`].
 pub struct Messages<M> {
     path: PathBuf,
-    cursor: Option<Cursor>,
-    error: Option<RecordError>,
+    source: Source,
     topic: String,
     requested: String,
     _message: PhantomData<fn() -> M>,
@@ -387,13 +404,8 @@ impl<M: RecordMessage> Iterator for Messages<M> {
     type Item = Result<(u64, M), RecordError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        if let Some(err) = self.error.take() {
-            self.cursor = None;
-            return Some(Err(err));
-        }
-        let cursor = self.cursor.as_mut()?;
         loop {
-            match cursor.next_raw()? {
+            match self.source.next_raw()? {
                 Err(err) => return Some(Err(err)),
                 Ok(Raw::Channel { schema, .. }) => {
                     if schema != self.requested {
@@ -403,8 +415,7 @@ impl<M: RecordMessage> Iterator for Messages<M> {
                             schema: schema.to_owned(),
                             requested: self.requested.clone(),
                         };
-                        self.cursor = None;
-                        return Some(Err(err));
+                        return self.source.fail(err);
                     }
                 }
                 Ok(Raw::Message {
@@ -442,8 +453,7 @@ pub struct FrameAt {
 pub struct Frames {
     path: PathBuf,
     topics: Vec<String>,
-    cursor: Option<Cursor>,
-    error: Option<RecordError>,
+    source: Source,
     kinds: HashMap<u16, FrameKind>,
 }
 
@@ -451,13 +461,8 @@ impl Iterator for Frames {
     type Item = Result<FrameAt, RecordError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        if let Some(err) = self.error.take() {
-            self.cursor = None;
-            return Some(Err(err));
-        }
-        let cursor = self.cursor.as_mut()?;
         loop {
-            match cursor.next_raw()? {
+            match self.source.next_raw()? {
                 Err(err) => return Some(Err(err)),
                 Ok(Raw::Channel { channel, schema }) => match FrameKind::from_schema_name(schema) {
                     Some(kind) => {
@@ -465,14 +470,18 @@ impl Iterator for Frames {
                     }
                     None => {
                         let schema = schema.to_owned();
+                        let topic = self
+                            .source
+                            .cursor
+                            .as_ref()
+                            .and_then(|c| c.topic_of(channel));
                         let err = RecordError::WrongType {
                             path: self.path.clone(),
-                            topic: cursor.topic_of(channel).unwrap_or_default(),
+                            topic: topic.unwrap_or_default(),
                             schema,
                             requested: "a polypack.v1 message".to_owned(),
                         };
-                        self.cursor = None;
-                        return Some(Err(err));
+                        return self.source.fail(err);
                     }
                 },
                 Ok(Raw::Message {
