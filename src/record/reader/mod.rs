@@ -9,6 +9,21 @@
 //! The framing is read by `record::chunk`; `scan` is the one pass over the data section,
 //! `stream` the iterators, `records` the parse of schemas, channels and attachments that
 //! all of them share.
+//!
+//! # Why not mcap's `LinearReader`
+//!
+//! `mcap::sans_io::LinearReader` (mcap 0.26) was measured against this reader on the damaged
+//! files of tests/record_truncation.rs; tests/record_linear_reader.rs keeps the experiment. It
+//! bounds record sizes (`record_length_limit`) and checks chunk CRCs, but it cannot carry the
+//! damage reporting. Its errors hold no byte offset and its records come without one (a caller
+//! would count every record's bytes itself), so it names neither a damaged record nor a cut
+//! file's last complete record. After a chunk that does not
+//! decompress, or a record longer than the limit, it returns the same error on every call and
+//! never reaches the next chunk; a CRC mismatch comes only after the damaged chunk's messages
+//! were yielded (with `prevalidate_chunk_crcs` it is stuck at it instead); a cut file ends in
+//! a bare `UnexpectedEof`, repeated. Being sans-I/O it is fed every byte, where the iterators
+//! here seek past the chunks they skip. So the reader keeps its own framing, and uses mcap for
+//! the record types and `parse_record`.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
