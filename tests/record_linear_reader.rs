@@ -7,13 +7,11 @@
 //! upgrade means LinearReader may now carry that part of the damage reporting, and the reader's
 //! choice should be measured again.
 
-use std::collections::BTreeMap;
-
 use mcap::McapError;
 use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use polypack::record::synthetic::{Synthetic, write_run};
 use polypack::record::{
-    Compression, FrameAt, RecordError, Recorder, Recording, RecordingInfo, WriterOptions, topic,
+    Compression, RecordError, Recorder, Recording, RecordingInfo, WriterOptions, topic,
 };
 
 /// A finished zstd recording of 20 stages, and the (start, end) of each chunk record from the
@@ -23,10 +21,7 @@ fn fixture() -> (tempfile::TempDir, Vec<u8>, Vec<(u64, u64)>) {
     let path = dir.path().join("full.mcap");
     let info = RecordingInfo {
         scene_name: "linear.toml".to_owned(),
-        scene_toml: "[sample]\nnx = 4\n".to_owned(),
-        resolved_config: "nx = 4".to_owned(),
-        seed: 3,
-        extra: BTreeMap::new(),
+        ..RecordingInfo::default()
     };
     let options = WriterOptions {
         compression: Compression::Zstd { level: -3 },
@@ -97,20 +92,22 @@ fn checked() -> LinearReaderOptions {
         .with_record_length_limit(1 << 30)
 }
 
+/// What polypack's reader yields: the number of messages read, and the errors.
 fn polypack_frames(rec: &Recording) -> (usize, Vec<RecordError>) {
     let topics: Vec<&str> = topic::ALL.iter().map(|(t, _)| *t).collect();
-    let items: Vec<Result<FrameAt, RecordError>> = rec.frames(&topics).collect();
-    let errors: Vec<RecordError> = items.into_iter().filter_map(Result::err).collect();
-    let good = rec.frames(&topics).filter(Result::is_ok).count();
-    (good, errors)
+    let (good, errors): (Vec<_>, Vec<_>) = rec.frames(&topics).partition(Result::is_ok);
+    (
+        good.len(),
+        errors.into_iter().filter_map(Result::err).collect(),
+    )
 }
 
 #[test]
 fn an_intact_file_reads_the_same() {
-    let (_dir, bytes, _) = fixture();
+    let (dir, bytes, _) = fixture();
     let pass = linear_pass(&bytes, checked(), 1);
     assert!(pass.ended && pass.errors.is_empty(), "{pass:?}");
-    let path = _dir.path().join("full.mcap");
+    let path = dir.path().join("full.mcap");
     let rec = Recording::open(&path).expect("open");
     assert_eq!(
         Some(pass.messages as u64),
