@@ -117,7 +117,7 @@ pub(super) fn solve_least_squares(
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::{assert_close, grid, monte_carlo, normal};
+    use super::super::testing::{assert_close, grid, monte_carlo, noisy};
     use super::*;
 
     #[test]
@@ -163,10 +163,7 @@ mod tests {
     fn polynomial_errors_match_monte_carlo_spread() {
         let d = grid(0.0, 0.1, 25);
         monte_carlo(500, 1, |rng| {
-            let y: Vec<f64> = d
-                .iter()
-                .map(|v| 0.1 + 2.0 * v - 6.0 * v * v + 0.003 * normal(rng))
-                .collect();
+            let y = noisy(&d, |v| 0.1 + 2.0 * v - 6.0 * v * v, 0.003, rng);
             polynomial(&d, &y, 2).unwrap()
         });
     }

@@ -231,17 +231,14 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
 
     use super::super::power_law;
-    use super::super::testing::{assert_close, grid, normal};
+    use super::super::testing::{assert_close, grid, noisy};
     use super::*;
 
     #[test]
     fn finite_difference_jacobian_agrees_with_analytic() {
         let x = grid(0.5, 4.0, 20);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let y: Vec<f64> = x
-            .iter()
-            .map(|v| 2.0 * v.powf(-0.6) + 0.01 * normal(&mut rng))
-            .collect();
+        let y = noisy(&x, |v| 2.0 * v.powf(-0.6), 0.01, &mut rng);
         let analytic = power_law(&x, &y).unwrap();
         let model = |b: &[f64]| Some(x.iter().map(|v| b[0] * v.powf(b[1])).collect());
         let numeric = levenberg_marquardt(

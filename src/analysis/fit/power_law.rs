@@ -73,7 +73,7 @@ fn power_law_jacobian(b: &[f64], x: &[f64]) -> DMatrix<f64> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::{assert_close, assert_jacobian, grid, monte_carlo, normal};
+    use super::super::testing::{assert_close, assert_jacobian, grid, monte_carlo, noisy};
     use super::*;
 
     #[test]
@@ -91,10 +91,7 @@ mod tests {
     fn power_law_errors_match_monte_carlo_spread() {
         let p = grid(0.1, 3.0, 20);
         monte_carlo(500, 2, |rng| {
-            let y: Vec<f64> = p
-                .iter()
-                .map(|v| 0.45 * v.powf(0.83) + 0.01 * normal(rng))
-                .collect();
+            let y = noisy(&p, |v| 0.45 * v.powf(0.83), 0.01, rng);
             power_law(&p, &y).unwrap()
         });
     }

@@ -16,6 +16,16 @@ pub(super) fn normal(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
+/// `model` at every x, plus Gaussian noise of standard deviation `sigma`.
+pub(super) fn noisy(
+    x: &[f64],
+    model: impl Fn(f64) -> f64,
+    sigma: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<f64> {
+    x.iter().map(|&v| model(v) + sigma * normal(rng)).collect()
+}
+
 pub(super) fn assert_close(found: &[f64], expected: &[f64], relative: f64) {
     for (f, e) in found.iter().zip(expected) {
         assert!(
