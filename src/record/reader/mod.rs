@@ -5,6 +5,25 @@
 //! and reports the [`Truncation`]. Message iterators read the file in order, which for
 //! polypack's writer is time order, skipping without decompression the chunks that end before
 //! the time asked for or (with a summary) that hold none of the topics asked for.
+//!
+//! The framing is read by `record::chunk`; `scan` is the one pass over the data section,
+//! `stream` the iterators, `records` the parse of schemas, channels and attachments that
+//! all of them share.
+//!
+//! # Why not mcap's `LinearReader`
+//!
+//! `mcap::sans_io::LinearReader` (mcap 0.26) was measured against this reader on the damaged
+//! files of tests/record_truncation.rs; tests/record_linear_reader.rs keeps the experiment. It
+//! bounds record sizes (`record_length_limit`) and checks chunk CRCs, but it cannot carry the
+//! damage reporting. Its errors hold no byte offset and its records come without one (a caller
+//! would count every record's bytes itself), so it names neither a damaged record nor a cut
+//! file's last complete record. After a chunk that does not
+//! decompress, or a record longer than the limit, it returns the same error on every call and
+//! never reaches the next chunk; a CRC mismatch comes only after the damaged chunk's messages
+//! were yielded (with `prevalidate_chunk_crcs` it is stuck at it instead); a cut file ends in
+//! a bare `UnexpectedEof`, repeated. Being sans-I/O it is fed every byte, where the iterators
+//! here seek past the chunks they skip. So the reader keeps its own framing, and uses mcap for
+//! the record types and `parse_record`.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -18,10 +37,11 @@ use super::METADATA_NAME;
 use super::chunk::{HEAD_LEN, MAGIC, MAX_RECORD, RecordReader, Step, inner_records};
 use super::error::{Corruption, RecordError, Truncation};
 
+mod records;
 mod scan;
 mod stream;
 
-use scan::parse_attachment;
+use records::{Naming, Schemas, naming, parse_attachment};
 pub use stream::{FrameAt, Frames, Messages};
 
 /// A protobuf message type that can be read from a channel: every type in
@@ -111,7 +131,7 @@ pub struct Recording {
     summary: bool,
     profile: String,
     library: String,
-    schemas: HashMap<u16, (String, String)>,
+    schemas: Schemas,
     channels: Vec<ChannelInfo>,
     metadata: Vec<MetadataRecord>,
     attachments: Vec<AttachmentRecord>,
@@ -132,7 +152,7 @@ impl Recording {
             summary: false,
             profile: String::new(),
             library: String::new(),
-            schemas: HashMap::new(),
+            schemas: Schemas::new(),
             channels: Vec::new(),
             metadata: Vec::new(),
             attachments: Vec::new(),
@@ -285,7 +305,7 @@ impl Recording {
         let Ok(summary) = read_summary(file, &footer) else {
             return false;
         };
-        let mut schemas = HashMap::new();
+        let mut schemas = Schemas::new();
         let mut channels = Vec::new();
         let mut stats = None;
         let mut chunk_channels = HashMap::new();
@@ -294,14 +314,22 @@ impl Recording {
         let mut metadata_indexes = Vec::new();
         for inner in inner_records(&summary) {
             let Ok(inner) = inner else { return false };
+            match naming(inner.opcode, inner.body) {
+                Ok(Some(Naming::Schema(schema))) => {
+                    schemas.insert(schema.id, (schema.name, schema.encoding));
+                    continue;
+                }
+                Ok(Some(Naming::Channel(c))) => {
+                    channels.push(c);
+                    continue;
+                }
+                Ok(None) => {}
+                Err(_) => return false,
+            }
             let Ok(record) = mcap::parse_record(inner.opcode, inner.body) else {
                 return false;
             };
             match record {
-                Record::Schema { header, .. } => {
-                    schemas.insert(header.id, (header.name, header.encoding));
-                }
-                Record::Channel(c) => channels.push(c),
                 Record::Statistics(s) => stats = Some(s),
                 Record::ChunkIndex(index) => {
                     chunks += 1;
@@ -342,18 +370,10 @@ impl Recording {
         self.channels = channels
             .into_iter()
             .map(|c| {
-                let (schema_name, schema_encoding) =
-                    schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                ChannelInfo {
-                    id: c.id,
-                    message_count: stats
-                        .as_ref()
-                        .map(|s| s.channel_message_counts.get(&c.id).copied().unwrap_or(0)),
-                    topic: c.topic,
-                    schema_name,
-                    schema_encoding,
-                    message_encoding: c.message_encoding,
-                }
+                let count = stats
+                    .as_ref()
+                    .map(|s| s.channel_message_counts.get(&c.id).copied().unwrap_or(0));
+                ChannelInfo::new(c, &schemas, count)
             })
             .collect();
         self.statistics = stats.map(|s| Statistics {
