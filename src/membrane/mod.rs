@@ -48,11 +48,11 @@ pub const DEFAULT_THETA_TH: Real = 0.25 * std::f64::consts::PI;
 /// useful the vertex or position) that caused it.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MembraneError {
-    #[error("no particles: the membrane needs at least one polygon")]
-    NoParticles,
     /// The flat vertex array and its offsets are not polygons.
     #[error(transparent)]
     Polygons(#[from] PolygonsError),
+    #[error("no particles: the membrane needs at least one polygon")]
+    NoParticles,
     #[error("{poses} poses for {particles} particles: the membrane needs one pose per particle")]
     PoseCount { poses: usize, particles: usize },
     #[error("particle {particle} has a non-finite vertex {vertex} at ({x}, {y}): did it fly away?")]
