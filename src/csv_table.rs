@@ -90,29 +90,18 @@ impl<const N: usize> fmt::Display for Sci<N> {
     }
 }
 
-impl Serialize for Num {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_str(self)
-    }
+/// A number column serialises as its text: the format its type names, not ryu's.
+macro_rules! serialize_as_text {
+    ($($t:ty $(, const $n:ident)?);+) => {$(
+        impl<$(const $n: usize)?> Serialize for $t {
+            fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.collect_str(self)
+            }
+        }
+    )+};
 }
 
-impl Serialize for Exp {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_str(self)
-    }
-}
-
-impl<const N: usize> Serialize for Fixed<N> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_str(self)
-    }
-}
-
-impl<const N: usize> Serialize for Sci<N> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_str(self)
-    }
-}
+serialize_as_text!(Num; Exp; Fixed<N>, const N; Sci<N>, const N);
 
 #[cfg(test)]
 mod tests {
