@@ -145,14 +145,29 @@ impl NeighbourList {
         angles: &[Real],
         radii: &[Real],
     ) -> bool {
+        let moved = self.moved_too_far_in(0, positions, angles, radii);
+        self.update_checked(moved, polygons, positions, angles, radii)
+    }
+
+    /// [`update`](Self::update) with its displacement test already made: `moved` is whether
+    /// [`moved_too_far_in`](Self::moved_too_far_in) found a particle that moved too far, asked
+    /// of every particle (in blocks, e.g. in parallel beside other per-particle work).
+    ///
+    /// # Panics
+    /// If the slice lengths disagree with the number of polygons.
+    pub fn update_checked(
+        &mut self,
+        moved: bool,
+        polygons: PolygonsView<'_>,
+        positions: &[Point],
+        angles: &[Real],
+        radii: &[Real],
+    ) -> bool {
         let n = positions.len();
         assert_eq!(polygons.len(), n, "one polygon per particle");
         assert_eq!(angles.len(), n, "one angle per particle");
         assert_eq!(radii.len(), n, "one radius per particle");
-        if self.stale
-            || self.ref_positions.len() != n
-            || self.moved_too_far(positions, angles, radii)
-        {
+        if self.stale || self.ref_positions.len() != n || moved {
             self.rebuild(polygons, positions, angles, radii);
             true
         } else {
@@ -181,16 +196,32 @@ impl NeighbourList {
         self.skin
     }
 
-    /// Whether some particle may have moved by more than `skin/2` since the last rebuild. Written
-    /// as `!(d ≤ skin/2)` so that a NaN counts as a move.
+    /// Whether one of the particles `first, first + 1, …` (their `positions`, `angles` and
+    /// `radii`) may have moved by more than `skin/2` since the last rebuild; also true when the
+    /// list was built for fewer particles. Written as `!(d ≤ skin/2)` so that a NaN counts as a
+    /// move.
     #[allow(clippy::neg_cmp_op_on_partial_ord)] // deliberate: NaN must fail the test
-    fn moved_too_far(&self, positions: &[Point], angles: &[Real], radii: &[Real]) -> bool {
+    pub fn moved_too_far_in(
+        &self,
+        first: usize,
+        positions: &[Point],
+        angles: &[Real],
+        radii: &[Real],
+    ) -> bool {
+        let last = first + positions.len();
+        if last > self.ref_positions.len() {
+            return true;
+        }
         let half_skin = 0.5 * self.skin;
         positions
             .iter()
             .zip(angles)
             .zip(radii)
-            .zip(self.ref_positions.iter().zip(&self.ref_angles))
+            .zip(
+                self.ref_positions[first..last]
+                    .iter()
+                    .zip(&self.ref_angles[first..last]),
+            )
             .any(|(((p, a), r), (p0, a0))| !((p - p0).norm() + r * (a - a0).abs() <= half_skin))
     }
 

@@ -5,21 +5,30 @@
 //! Determinism: the per-pair work runs on rayon's pool, but each pair's result depends only on
 //! the state, and forces are summed afterwards in the fixed order of the sorted pair list, so the
 //! state after any number of steps is bit-identical whatever the thread count.
+//!
+//! # Layout
+//! This file holds the engine's state and the order of a step; `passes` the two parallel
+//! passes over blocks of particles (prediction with world vertices, force sums with
+//! correction) and `pairs` the contact phase over chunks of candidate pairs with what it keeps
+//! per pair. A step waits for its threads three times, once per parallel pass.
 
-use rayon::prelude::*;
+use std::sync::{Mutex, OnceLock};
 
 use crate::contact::NeighbourList;
-use crate::contact::law::{
-    ContactForce, ContactHistory, ContactParameters, contact_force, reduced_mass,
-};
-use crate::geometry::{Overlap, Polygons, PolygonsView, overlap};
-use crate::math::{Point, Real, Vector, cross, spin_cross};
+use crate::contact::law::{ContactForce, ContactHistory, ContactParameters};
+use crate::geometry::{Overlap, Polygons, PolygonsView};
+use crate::math::{Point, Real, Vector, spin_cross};
 
 use super::energy::EnergyLedger;
 use super::error::{DynamicsError, SnapshotMismatch};
 use super::integrator::{IntegratorKind, IntegratorState};
 use super::particles::Particles;
 use super::timings::{Phase, StepTimings};
+
+mod pairs;
+mod passes;
+
+use pairs::{ChunkContacts, PairForce};
 
 /// Numerical settings of the engine.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -73,32 +82,6 @@ pub const DEFAULT_STEPS_PER_PERIOD: Real = 20.0;
 ///   2e-15, and the run stopped there before this count existed.
 pub const ENERGY_GROWTH_STEPS: u32 = 4;
 
-/// Candidate pairs per parallel work item of the contact phase (the chunking does not change
-/// the result, only how the work is shared).
-const CONTACT_CHUNK: usize = 256;
-
-/// Fewest chunks a thread takes in the contact phase: the phase is shared only from 512
-/// candidate pairs on (≈ 75 µs of work). Below that, waking a second thread costs more than it
-/// saves; the 10 × 10 sample's 261 pairs were split 256 + 5.
-const CONTACT_CHUNKS_PER_TASK: usize = 2;
-
-/// The closed contacts of one chunk of the candidate pairs.
-#[derive(Debug, Default)]
-struct ChunkContacts {
-    contacts: Vec<Contact>,
-    /// Whether one of them fails the overlap-area bound (found again, in order, by
-    /// `check_overlaps`).
-    too_large: bool,
-}
-
-/// A contact's force on its second particle and its torques, kept per candidate pair.
-#[derive(Clone, Copy, Debug)]
-struct PairForce {
-    force: Vector,
-    torque_i: Real,
-    torque_j: Real,
-}
-
 /// The energies and powers of one force evaluation, for the ledger.
 #[derive(Clone, Copy, Debug, Default)]
 struct Budget {
@@ -115,9 +98,6 @@ struct Budget {
     /// The external loads' power.
     external_power: Real,
 }
-
-/// Particles per parallel work item of the per-particle loops.
-const PARTICLE_CHUNK: usize = 256;
 
 /// An estimate of the steps per period λ that keep the stiffest mode resolved, from the
 /// lightest particle's mass m: a particle between two neighbours on opposite faces (stiffness 2
@@ -168,8 +148,6 @@ pub struct LoadContext<'a> {
     pub polygons: PolygonsView<'a>,
     /// Candidate neighbour pairs (boxes touching), sorted.
     pub pairs: &'a [(u32, u32)],
-    /// The closed contacts, sorted by pair.
-    pub contacts: &'a [Contact],
 }
 
 /// External loads on the packing (the membrane of Sec. II B implements this).
@@ -227,8 +205,15 @@ pub struct Engine {
     /// not in contact at the last force evaluation. Remapped from `contacts` at every rebuild of
     /// the list, so that a contact finds its history without a search.
     history: Vec<Option<ContactHistory>>,
-    /// Each chunk's closed contacts of the last evaluation (buffers kept between steps).
+    /// Each chunk's closed contacts of the last evaluation (buffers kept between steps); in
+    /// chunk order they are the contacts sorted by pair.
     chunk_contacts: Vec<ChunkContacts>,
+    /// The chunks' contacts joined into one list, made when [`Engine::contacts`] is first
+    /// asked for after an evaluation (a step that nobody reads them at does not copy them:
+    /// 280 B a contact, 6 % of a step when it was done every step).
+    contacts: OnceLock<Vec<Contact>>,
+    /// The buffer of the last joined list, for the next one.
+    spare_contacts: Mutex<Vec<Contact>>,
     /// Per candidate pair, the force on its second particle and the torques on its first and
     /// second, `None` when it has no contact: what the per-particle sums read.
     pair_force: Vec<Option<PairForce>>,
@@ -237,7 +222,6 @@ pub struct Engine {
     /// particle)`: the order in which a sum over the sorted contacts meets its forces.
     incidence_start: Vec<u32>,
     incidence: Vec<u32>,
-    contacts: Vec<Contact>,
     /// World vertices of all particles.
     world: Polygons,
     radii: Vec<Real>,
@@ -247,6 +231,10 @@ pub struct Engine {
     alpha: Vec<Real>,
     loads: Vec<PointLoad>,
     damped: Vec<u32>,
+    /// Indices into `loads` ordered by particle (stably: a particle's loads in their order).
+    loads_by_particle: Vec<u32>,
+    /// `damped`, sorted.
+    damped_by_particle: Vec<u32>,
     ledger: EnergyLedger,
     step: u64,
     time: Real,
@@ -271,7 +259,8 @@ impl Engine {
             pair_force: Vec::new(),
             incidence_start: Vec::new(),
             incidence: Vec::new(),
-            contacts: Vec::new(),
+            contacts: OnceLock::new(),
+            spare_contacts: Mutex::new(Vec::new()),
             world,
             radii: particles.shape.iter().map(|s| s.radius()).collect(),
             force: vec![Vector::zeros(); n],
@@ -280,6 +269,8 @@ impl Engine {
             alpha: vec![0.0; n],
             loads: Vec::new(),
             damped: Vec::new(),
+            loads_by_particle: Vec::new(),
+            damped_by_particle: Vec::new(),
             ledger: EnergyLedger::default(),
             step: 0,
             time: 0.0,
@@ -304,11 +295,6 @@ impl Engine {
     /// The time step.
     pub fn dt(&self) -> Real {
         self.config.dt()
-    }
-
-    /// The closed contacts after the last force evaluation, sorted by pair.
-    pub fn contacts(&self) -> &[Contact] {
-        &self.contacts
     }
 
     /// The energy ledger after the last step.
@@ -354,8 +340,7 @@ impl Engine {
             omega: p.omega.clone(),
             integrator: self.integrator.clone(),
             history: self
-                .contacts
-                .iter()
+                .contacts_in_order()
                 .map(|c| (c.i, c.j, c.history))
                 .collect(),
             ledger: self.ledger,
@@ -398,17 +383,21 @@ impl Engine {
         self.particles.velocity.clone_from(&snapshot.velocity);
         self.particles.omega.clone_from(&snapshot.omega);
         self.integrator = snapshot.integrator.clone();
-        self.contacts = snapshot
-            .history
-            .iter()
-            .map(|&(i, j, history)| Contact {
-                i,
-                j,
-                overlap: Overlap::default(),
-                force: ContactForce::default(),
-                history,
-            })
-            .collect();
+        self.forget_joined_contacts();
+        self.chunk_contacts = vec![ChunkContacts {
+            contacts: snapshot
+                .history
+                .iter()
+                .map(|&(i, j, history)| Contact {
+                    i,
+                    j,
+                    overlap: Overlap::default(),
+                    force: ContactForce::default(),
+                    history,
+                })
+                .collect(),
+            too_large: false,
+        }];
         self.ledger = snapshot.ledger;
         self.energy_excess_steps = 0;
         self.neighbours.invalidate();
@@ -422,21 +411,31 @@ impl Engine {
 
     /// Advances the packing by one time step under `loading`: predict, evaluate the forces at
     /// the predicted state, correct.
+    ///
+    /// The per-particle work is fused into two parallel passes over blocks of particles, so
+    /// that a step waits for its threads three times (twice here, once in the contact phase):
+    /// [`predict_and_place`](Self::predict_and_place) (prediction, world vertices, the neighbour
+    /// list's displacement test) and [`sum_and_correct`](Self::sum_and_correct) (force sums,
+    /// accelerations, correction). Each particle's arithmetic is what it was in separate loops.
     pub fn step(&mut self, loading: &mut dyn Loading) -> Result<(), DynamicsError> {
         if !self.initialized {
             self.initialize(loading)?;
         }
         let dt = self.dt();
-        self.timed(Phase::Integration, |e| e.predict(dt));
+        let moved = self.timed(Phase::WorldVertices, |e| e.predict_and_place(Some(dt)));
         self.time += dt;
         self.step += 1;
-        self.evaluate(loading, dt)?;
-        self.timed(Phase::Integration, |e| e.correct(dt))
+        self.evaluate(loading, dt, moved, Some(dt))?;
+        self.timed(Phase::Integration, |e| {
+            e.update_ledger_state();
+            e.check_state()
+        })
     }
 
     /// The forces and the ledger of the first state, before the first step.
     fn initialize(&mut self, loading: &mut dyn Loading) -> Result<(), DynamicsError> {
-        self.evaluate(loading, 0.0)?;
+        let moved = self.predict_and_place(None);
+        self.evaluate(loading, 0.0, moved, None)?;
         self.integrator.set_acceleration(&self.acc, &self.alpha);
         self.update_ledger_state();
         self.ledger.initial = self.ledger.mechanical();
@@ -454,29 +453,6 @@ impl Engine {
         Ok(())
     }
 
-    /// The world vertices of every particle, in parallel over blocks of particles.
-    fn update_world_vertices(&mut self) {
-        let p = &self.particles;
-        let (mut rest, offsets) = self.world.parts_mut();
-        let mut blocks = Vec::with_capacity(p.len().div_ceil(PARTICLE_CHUNK));
-        for first in (0..p.len()).step_by(PARTICLE_CHUNK) {
-            let last = (first + PARTICLE_CHUNK).min(p.len());
-            let (block, tail) = rest.split_at_mut(offsets[last] - offsets[first]);
-            blocks.push((first..last, block));
-            rest = tail;
-        }
-        blocks.into_par_iter().for_each(|(range, block)| {
-            let base = offsets[range.start];
-            for k in range {
-                let pose = p.pose(k);
-                let (a, b) = (offsets[k] - base, offsets[k + 1] - base);
-                for (out, v) in block[a..b].iter_mut().zip(p.shape[k].vertices()) {
-                    *out = pose * v;
-                }
-            }
-        });
-    }
-
     /// Runs `f` on the engine and adds its wall time to `phase`'s in [`StepTimings`] (also when
     /// it fails: a failure ends the run).
     #[inline(always)]
@@ -487,45 +463,38 @@ impl Engine {
         r
     }
 
-    /// The predictor: the state advanced by `dt` from its derivatives.
-    fn predict(&mut self, dt: Real) {
-        self.integrator.predict(&mut self.particles, dt);
-    }
-
-    /// The corrector with the accelerations of the predicted state, then the kinetic energy
-    /// and the checks that stop a run gone wrong.
-    fn correct(&mut self, dt: Real) -> Result<(), DynamicsError> {
-        self.integrator
-            .correct(&mut self.particles, &self.acc, &self.alpha, dt);
-        self.update_ledger_state();
-        self.check_state()
-    }
-
-    /// Forces at the current (predicted) state; `dt` is the time since the previous evaluation
-    /// (0 for the initial one), used for the tangential springs and the ledger's integrals.
-    fn evaluate(&mut self, loading: &mut dyn Loading, dt: Real) -> Result<(), DynamicsError> {
-        self.timed(Phase::WorldVertices, Self::update_world_vertices);
-        let rebuilt = self.timed(Phase::NeighbourSearch, Self::update_neighbours);
+    /// Forces at the current (predicted) state, and the correction when `correct` gives the
+    /// step (the initial evaluation has none); `dt` is the time since the previous evaluation
+    /// (0 for the initial one), used for the tangential springs and the ledger's integrals, and
+    /// `moved` is [`predict_and_place`](Self::predict_and_place)'s displacement test.
+    fn evaluate(
+        &mut self,
+        loading: &mut dyn Loading,
+        dt: Real,
+        moved: bool,
+        correct: Option<Real>,
+    ) -> Result<(), DynamicsError> {
+        let rebuilt = self.timed(Phase::NeighbourSearch, |e| e.update_neighbours(moved));
         if rebuilt {
             self.rebuild_pair_slots();
         }
         self.timed(Phase::Contacts, |e| e.evaluate_contacts(dt));
         let mut budget = self.timed(Phase::Accumulation, |e| {
-            e.gather_contact_forces();
             let budget = e.contact_budget();
             e.check_overlaps().map(|()| budget)
         })?;
         self.timed(Phase::ExternalLoads, |e| {
             e.apply_loads(loading, &mut budget)
         })?;
-        self.update_accelerations();
         self.book(&budget, dt);
+        self.timed(Phase::Integration, |e| e.sum_and_correct(correct));
         Ok(())
     }
 
     /// The neighbour list at the new world vertices; whether it was rebuilt.
-    fn update_neighbours(&mut self) -> bool {
-        self.neighbours.update(
+    fn update_neighbours(&mut self, moved: bool) -> bool {
+        self.neighbours.update_checked(
+            moved,
             self.world.view(),
             &self.particles.position,
             &self.particles.angle,
@@ -533,22 +502,9 @@ impl Engine {
         )
     }
 
-    /// The contacts' elastic energies and powers (Eq. (4)), summed in pair order.
-    fn contact_budget(&self) -> Budget {
-        let mut b = Budget::default();
-        for c in &self.contacts {
-            b.elastic_normal += 0.5 * c.force.fn_elastic * c.force.fn_elastic;
-            b.elastic_tangential +=
-                c.force.elastic_energy - 0.5 * c.force.fn_elastic * c.force.fn_elastic;
-            b.viscous_power += c.force.viscous_power;
-            b.elastic_power += c.force.elastic_power;
-            b.sliding_loss += c.force.sliding_loss;
-        }
-        b
-    }
-
-    /// The external loads of Eq. (3) (the membrane's, Sec. II B) and the boundary damping
-    /// −λγ m v of Eq. (4), added to the contact forces; their powers go to `budget`.
+    /// The external loads of Eq. (3) (the membrane's, Sec. II B) and the particles that feel
+    /// the boundary damping −λγ m v of Eq. (4), with their powers in `budget`; the forces are
+    /// added to the particles by [`sum_and_correct`](Self::sum_and_correct), in this order.
     fn apply_loads(
         &mut self,
         loading: &mut dyn Loading,
@@ -564,7 +520,6 @@ impl Engine {
                 particles: &self.particles,
                 polygons: self.world.view(),
                 pairs: self.neighbours.pairs(),
-                contacts: &self.contacts,
             };
             loading
                 .loads(&ctx, &mut self.loads, &mut self.damped)
@@ -578,29 +533,23 @@ impl Engine {
         for l in &self.loads {
             let k = l.particle as usize;
             let r = l.point - p.position[k];
-            self.force[k] += l.force;
-            self.torque[k] += cross(&r, &l.force);
             budget.external_power += l.force.dot(&(p.velocity[k] + spin_cross(p.omega[k], &r)));
         }
         let boundary_damping = params.lambda * params.gamma;
         for &k in &self.damped {
             let k = k as usize;
             let f = -p.velocity[k] * (boundary_damping * p.mass[k]);
-            self.force[k] += f;
             budget.viscous_power -= f.dot(&p.velocity[k]);
         }
+        // Each particle's loads in the order they came, then its damping.
+        self.loads_by_particle.clear();
+        self.loads_by_particle.extend(0..self.loads.len() as u32);
+        let loads = &self.loads;
+        self.loads_by_particle
+            .sort_by_key(|&l| loads[l as usize].particle);
+        self.damped_by_particle.clone_from(&self.damped);
+        self.damped_by_particle.sort_unstable();
         Ok(())
-    }
-
-    /// Eq. (3) solved for the accelerations: a = f / (λ² m), α = τ / (λ² I).
-    fn update_accelerations(&mut self) {
-        let params = self.config.contact;
-        let p = &self.particles;
-        let lambda2 = params.lambda * params.lambda;
-        for k in 0..p.len() {
-            self.acc[k] = self.force[k] * (p.inv_mass[k] / lambda2);
-            self.alpha[k] = self.torque[k] * (p.inv_inertia[k] / lambda2);
-        }
     }
 
     /// The energies of this evaluation into the ledger, and its powers integrated over `dt`.
@@ -611,150 +560,6 @@ impl Engine {
         self.ledger.dissipated_sliding += budget.sliding_loss;
         self.ledger.elastic_normal_work += budget.elastic_power * dt;
         self.ledger.external_work += budget.external_power * dt;
-    }
-
-    /// Gives every candidate pair of the freshly rebuilt neighbour list the history of its
-    /// contact at the last evaluation (a merge of the two sorted lists), `None` for the rest.
-    fn remap_history(&mut self) {
-        let pairs = self.neighbours.pairs();
-        self.history.clear();
-        self.history.resize(pairs.len(), None);
-        let mut old = self.contacts.iter().peekable();
-        for (slot, &pair) in self.history.iter_mut().zip(pairs) {
-            while old.next_if(|c| (c.i, c.j) < pair).is_some() {}
-            if let Some(c) = old.next_if(|c| (c.i, c.j) == pair) {
-                *slot = Some(c.history);
-            }
-        }
-    }
-
-    /// The per-pair slots and the per-particle incidence lists of the freshly rebuilt neighbour
-    /// list: its pair indices are new, so everything indexed by them is made again.
-    fn rebuild_pair_slots(&mut self) {
-        self.remap_history();
-        let pairs = self.neighbours.pairs();
-        self.pair_force.clear();
-        self.pair_force.resize(pairs.len(), None);
-
-        let n = self.particles.len();
-        assert!(
-            pairs.len() < (1 << 31),
-            "{} candidate pairs: more than the contact phase indexes",
-            pairs.len()
-        );
-        self.incidence_start.clear();
-        self.incidence_start.resize(n + 1, 0);
-        for &(i, j) in pairs {
-            self.incidence_start[i as usize + 1] += 1;
-            self.incidence_start[j as usize + 1] += 1;
-        }
-        for k in 0..n {
-            self.incidence_start[k + 1] += self.incidence_start[k];
-        }
-        self.incidence.clear();
-        self.incidence.resize(2 * pairs.len(), 0);
-        let mut next: Vec<u32> = self.incidence_start[..n].to_vec();
-        for (index, &(i, j)) in pairs.iter().enumerate() {
-            let e = 2 * index as u32;
-            self.incidence[next[i as usize] as usize] = e;
-            next[i as usize] += 1;
-            self.incidence[next[j as usize] as usize] = e + 1;
-            next[j as usize] += 1;
-        }
-    }
-
-    /// The net contact force and torque on every particle, in parallel over particles. Each
-    /// particle adds its contacts' forces in increasing pair order, the order of a serial sum
-    /// over the sorted contacts, so the result is the same to the last bit for any thread
-    /// count (and the same as that serial sum).
-    fn gather_contact_forces(&mut self) {
-        let pair_force = &self.pair_force;
-        let incidence = &self.incidence;
-        let incidence_start = &self.incidence_start;
-        self.force
-            .par_iter_mut()
-            .zip(self.torque.par_iter_mut())
-            .enumerate()
-            .with_min_len(PARTICLE_CHUNK)
-            .for_each(|(k, (force, torque))| {
-                let mut f = Vector::zeros();
-                let mut t = 0.0;
-                let range = incidence_start[k] as usize..incidence_start[k + 1] as usize;
-                for &e in &incidence[range] {
-                    let Some(c) = &pair_force[(e >> 1) as usize] else {
-                        continue;
-                    };
-                    if e & 1 == 0 {
-                        f -= c.force;
-                        t += c.torque_i;
-                    } else {
-                        f += c.force;
-                        t += c.torque_j;
-                    }
-                }
-                *force = f;
-                *torque = t;
-            });
-    }
-
-    /// The overlaps and contact forces of every candidate pair, in parallel over fixed chunks of
-    /// the pair list; each pair reads and updates its own history slot, and the chunks' contacts
-    /// are joined in pair order, so the result does not depend on the thread count.
-    fn evaluate_contacts(&mut self, dt: Real) {
-        let p = &self.particles;
-        let params = self.config.contact;
-        let friction = params.has_friction();
-        let world = self.world.view();
-        let pairs = self.neighbours.pairs();
-        debug_assert_eq!(pairs.len(), self.history.len());
-        let chunks = pairs.len().div_ceil(CONTACT_CHUNK);
-        self.chunk_contacts
-            .resize_with(chunks, ChunkContacts::default);
-        let limit = self.config.max_overlap_fraction;
-        self.chunk_contacts
-            .par_iter_mut()
-            .zip(pairs.par_chunks(CONTACT_CHUNK))
-            .zip(self.history.par_chunks_mut(CONTACT_CHUNK))
-            .zip(self.pair_force.par_chunks_mut(CONTACT_CHUNK))
-            .with_min_len(CONTACT_CHUNKS_PER_TASK)
-            .for_each(|(((out, pairs), history), forces)| {
-                out.contacts.clear();
-                out.too_large = false;
-                for ((&(i, j), slot), pair_force) in pairs.iter().zip(history).zip(forces) {
-                    let (iu, ju) = (i as usize, j as usize);
-                    let (va, vb) = (world.get(iu), world.get(ju));
-                    let Some(ov) = overlap(va, &p.position[iu], vb, &p.position[ju]) else {
-                        *slot = None;
-                        *pair_force = None;
-                        continue;
-                    };
-                    let v_i = p.velocity[iu] + spin_cross(p.omega[iu], &ov.branch_a);
-                    let v_j = p.velocity[ju] + spin_cross(p.omega[ju], &ov.branch_b);
-                    let m_eff = reduced_mass(p.inv_mass[iu], p.inv_mass[ju]);
-                    let old = if friction { slot.as_ref() } else { None };
-                    let (force, history) =
-                        contact_force(&ov, &(v_i - v_j), m_eff, &params, old, dt);
-                    *slot = Some(history);
-                    *pair_force = Some(PairForce {
-                        force: force.force,
-                        torque_i: force.torque_i,
-                        torque_j: force.torque_j,
-                    });
-                    let smaller = p.mass[iu].min(p.mass[ju]);
-                    out.too_large |= !(ov.area / smaller <= limit);
-                    out.contacts.push(Contact {
-                        i,
-                        j,
-                        overlap: ov,
-                        force,
-                        history,
-                    });
-                }
-            });
-        self.contacts.clear();
-        for out in &self.chunk_contacts {
-            self.contacts.extend_from_slice(&out.contacts);
-        }
     }
 
     fn update_ledger_state(&mut self) {
@@ -783,42 +588,6 @@ impl Engine {
             0.0
         };
         (2.0 * self.config.steps_per_period).max(estimate).ceil()
-    }
-
-    fn check_overlaps(&self) -> Result<(), DynamicsError> {
-        if !self.chunk_contacts.iter().any(|c| c.too_large) {
-            return Ok(());
-        }
-        let limit = self.config.max_overlap_fraction;
-        for c in &self.contacts {
-            let (i, j) = (c.i as usize, c.j as usize);
-            let smaller = self.particles.mass[i].min(self.particles.mass[j]);
-            let fraction = c.overlap.area / smaller;
-            if !(fraction <= limit) {
-                let cause = if c.overlap.crossings == 0 {
-                    "one polygon has passed into the other: the time step is too large or the \
-                     applied stress too high for k_n"
-                        .to_string()
-                } else {
-                    format!(
-                        "the applied stress is too high for k_n (σ/k_n should stay below 1 %), \
-                         or the time step is too large — try steps_per_period ≥ {}",
-                        self.suggest()
-                    )
-                };
-                return Err(DynamicsError::OverlapTooLarge {
-                    step: self.step,
-                    time: self.time,
-                    i: c.i,
-                    j: c.j,
-                    area: c.overlap.area,
-                    fraction,
-                    limit,
-                    cause,
-                });
-            }
-        }
-        Ok(())
     }
 
     fn check_state(&mut self) -> Result<(), DynamicsError> {

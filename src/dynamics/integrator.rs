@@ -9,9 +9,7 @@ use std::str::FromStr;
 
 use std::ops::{Add, AddAssign, Mul, Sub};
 
-use rayon::prelude::*;
-
-use crate::math::{Real, Vector};
+use crate::math::{Point, Real, Vector};
 
 use super::particles::Particles;
 
@@ -123,35 +121,29 @@ impl IntegratorState {
         }
     }
 
-    /// Moves `p` to the state at which the forces of the step are evaluated.
+    /// Moves `p` to the state at which the forces of the step are evaluated (every particle,
+    /// on this thread; the engine predicts blocks of particles in parallel, see
+    /// [`IntegratorBlock`]).
     pub fn predict(&mut self, p: &mut Particles, dt: Real) {
-        match self {
-            IntegratorState::Gear5 {
-                lin,
-                ang,
-                lin_pred,
-                ang_pred,
-            } => {
-                let (h2, h3, h4, h5) = (
-                    dt * dt / 2.0,
-                    dt.powi(3) / 6.0,
-                    dt.powi(4) / 24.0,
-                    dt.powi(5) / 120.0,
-                );
-                let h = [h2, h3, h4, h5];
-                gear_predict(&mut p.position, &mut p.velocity, lin, lin_pred, dt, h);
-                gear_predict(&mut p.angle, &mut p.omega, ang, ang_pred, dt, h);
-            }
-            IntegratorState::Verlet { lin, ang, v0, w0 } => {
-                let h2 = dt * dt / 2.0;
-                verlet_predict(&mut p.position, &mut p.velocity, lin, v0, dt, h2);
-                verlet_predict(&mut p.angle, &mut p.omega, ang, w0, dt, h2);
-            }
+        let mut dof = DofBlock::of(p);
+        for mut block in self.blocks(dof.position.len().max(1)) {
+            block.predict(&mut dof, dt);
         }
     }
 
-    /// Completes the step from the accelerations evaluated at the predicted state.
+    /// Completes the step from the accelerations evaluated at the predicted state (every
+    /// particle, on this thread).
     pub fn correct(&mut self, p: &mut Particles, acc: &[Vector], alpha: &[Real], dt: Real) {
+        let mut dof = DofBlock::of(p);
+        for mut block in self.blocks(dof.position.len().max(1)) {
+            block.correct(&mut dof, acc, alpha, dt);
+        }
+    }
+
+    /// The per-particle arrays split into blocks of `size` consecutive particles (the last may
+    /// be shorter), in particle order.
+    pub(crate) fn blocks(&mut self, size: usize) -> Vec<IntegratorBlock<'_>> {
+        let mut out = Vec::new();
         match self {
             IntegratorState::Gear5 {
                 lin,
@@ -159,23 +151,35 @@ impl IntegratorState {
                 lin_pred,
                 ang_pred,
             } => {
-                let h2 = dt * dt / 2.0;
-                let s = [
-                    GEAR[0] * h2,
-                    GEAR[1] * dt / 2.0,
-                    GEAR[2],
-                    GEAR[3] * 3.0 / dt,
-                    GEAR[4] * 12.0 / (dt * dt),
-                    GEAR[5] * 60.0 / (dt * dt * dt),
-                ];
-                gear_correct(&mut p.position, &mut p.velocity, lin, lin_pred, acc, s);
-                gear_correct(&mut p.angle, &mut p.omega, ang, ang_pred, alpha, s);
+                let mut lin = lin.each_mut().map(|d| d.chunks_mut(size));
+                let mut ang = ang.each_mut().map(|d| d.chunks_mut(size));
+                let mut ang_pred = ang_pred.chunks_mut(size);
+                for lin_pred in lin_pred.chunks_mut(size) {
+                    out.push(IntegratorBlock::Gear5 {
+                        lin: lin.each_mut().map(|d| d.next().expect(SAME_LENGTH)),
+                        ang: ang.each_mut().map(|d| d.next().expect(SAME_LENGTH)),
+                        lin_pred,
+                        ang_pred: ang_pred.next().expect(SAME_LENGTH),
+                    });
+                }
             }
             IntegratorState::Verlet { lin, ang, v0, w0 } => {
-                verlet_correct(&mut p.velocity, lin, v0, acc, dt);
-                verlet_correct(&mut p.omega, ang, w0, alpha, dt);
+                let (mut ang, mut v0, mut w0) = (
+                    ang.chunks_mut(size),
+                    v0.chunks_mut(size),
+                    w0.chunks_mut(size),
+                );
+                for lin in lin.chunks_mut(size) {
+                    out.push(IntegratorBlock::Verlet {
+                        lin,
+                        ang: ang.next().expect(SAME_LENGTH),
+                        v0: v0.next().expect(SAME_LENGTH),
+                        w0: w0.next().expect(SAME_LENGTH),
+                    });
+                }
             }
         }
+        out
     }
 
     /// Current accelerations (linear, angular) of particle `k`.
@@ -204,20 +208,114 @@ impl IntegratorState {
     }
 }
 
-/// Particles per parallel work item of the integrators' loops (each particle is independent, so
-/// the result does not depend on how they are shared out).
-const CHUNK: usize = 512;
+const SAME_LENGTH: &str = "every per-particle array has one entry per particle";
+
+/// The degrees of freedom of a block of consecutive particles: positions, angles, velocities
+/// and angular velocities.
+pub(crate) struct DofBlock<'a> {
+    pub(crate) position: &'a mut [Point],
+    pub(crate) angle: &'a mut [Real],
+    pub(crate) velocity: &'a mut [Vector],
+    pub(crate) omega: &'a mut [Real],
+}
+
+impl<'a> DofBlock<'a> {
+    /// Every particle of `p` as one block.
+    fn of(p: &'a mut Particles) -> Self {
+        DofBlock {
+            position: &mut p.position,
+            angle: &mut p.angle,
+            velocity: &mut p.velocity,
+            omega: &mut p.omega,
+        }
+    }
+}
+
+/// The integrator's derivatives of the same block of particles as a [`DofBlock`]: what a
+/// parallel pass over blocks predicts or corrects beside its other per-particle work. Each
+/// particle is independent, so the result does not depend on how the particles are blocked.
+pub(crate) enum IntegratorBlock<'a> {
+    Gear5 {
+        lin: [&'a mut [Vector]; 4],
+        ang: [&'a mut [Real]; 4],
+        lin_pred: &'a mut [Vector],
+        ang_pred: &'a mut [Real],
+    },
+    Verlet {
+        lin: &'a mut [Vector],
+        ang: &'a mut [Real],
+        v0: &'a mut [Vector],
+        w0: &'a mut [Real],
+    },
+}
+
+impl IntegratorBlock<'_> {
+    /// [`IntegratorState::predict`] for this block's particles, `dof`.
+    pub(crate) fn predict(&mut self, dof: &mut DofBlock<'_>, dt: Real) {
+        match self {
+            IntegratorBlock::Gear5 {
+                lin,
+                ang,
+                lin_pred,
+                ang_pred,
+            } => {
+                let h = [
+                    dt * dt / 2.0,
+                    dt.powi(3) / 6.0,
+                    dt.powi(4) / 24.0,
+                    dt.powi(5) / 120.0,
+                ];
+                gear_predict(dof.position, dof.velocity, lin, lin_pred, dt, h);
+                gear_predict(dof.angle, dof.omega, ang, ang_pred, dt, h);
+            }
+            IntegratorBlock::Verlet { lin, ang, v0, w0 } => {
+                let h2 = dt * dt / 2.0;
+                verlet_predict(dof.position, dof.velocity, lin, v0, dt, h2);
+                verlet_predict(dof.angle, dof.omega, ang, w0, dt, h2);
+            }
+        }
+    }
+
+    /// [`IntegratorState::correct`] for this block's particles, `dof`, with their
+    /// accelerations `acc` and `alpha`.
+    pub(crate) fn correct(
+        &mut self,
+        dof: &mut DofBlock<'_>,
+        acc: &[Vector],
+        alpha: &[Real],
+        dt: Real,
+    ) {
+        match self {
+            IntegratorBlock::Gear5 {
+                lin,
+                ang,
+                lin_pred,
+                ang_pred,
+            } => {
+                let h2 = dt * dt / 2.0;
+                let s = [
+                    GEAR[0] * h2,
+                    GEAR[1] * dt / 2.0,
+                    GEAR[2],
+                    GEAR[3] * 3.0 / dt,
+                    GEAR[4] * 12.0 / (dt * dt),
+                    GEAR[5] * 60.0 / (dt * dt * dt),
+                ];
+                gear_correct(dof.position, dof.velocity, lin, lin_pred, acc, s);
+                gear_correct(dof.angle, dof.omega, ang, ang_pred, alpha, s);
+            }
+            IntegratorBlock::Verlet { lin, ang, v0, w0 } => {
+                verlet_correct(dof.velocity, lin, v0, acc, dt);
+                verlet_correct(dof.omega, ang, w0, alpha, dt);
+            }
+        }
+    }
+}
 
 /// What both the linear (position: a point, derivatives: vectors) and the angular (scalars)
 /// degrees of freedom support.
-trait Derivative:
-    Copy + Send + Sync + Add<Output = Self> + Sub<Output = Self> + Mul<Real, Output = Self>
-{
-}
-impl<T> Derivative for T where
-    T: Copy + Send + Sync + Add<Output = T> + Sub<Output = T> + Mul<Real, Output = T>
-{
-}
+trait Derivative: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Real, Output = Self> {}
+impl<T> Derivative for T where T: Copy + Add<Output = T> + Sub<Output = T> + Mul<Real, Output = T> {}
 
 /// Gear's predictor (the Taylor series to fifth order) for one kind of degree of freedom:
 /// coordinate `x`, velocity `v`, the scaled second to fifth derivatives `d`, and `pred`, the
@@ -225,36 +323,30 @@ impl<T> Derivative for T where
 fn gear_predict<X, T>(
     x: &mut [X],
     v: &mut [T],
-    d: &mut [Vec<T>; 4],
+    d: &mut [&mut [T]; 4],
     pred: &mut [T],
     dt: Real,
     h: [Real; 4],
 ) where
-    X: AddAssign<T> + Send,
+    X: AddAssign<T>,
     T: Derivative + AddAssign,
 {
     let [h2, h3, h4, h5] = h;
     let [d0, d1, d2, d3] = d;
-    (
-        x,
-        v,
-        d0.as_mut_slice(),
-        d1.as_mut_slice(),
-        d2.as_mut_slice(),
-        d3.as_mut_slice(),
-        pred,
-    )
-        .into_par_iter()
-        .with_min_len(CHUNK)
-        .for_each(|(x, v, d0, d1, d2, d3, pred)| {
-            let [a, b, c, e] = [*d0, *d1, *d2, *d3];
-            *x += *v * dt + a * h2 + b * h3 + c * h4 + e * h5;
-            *v += a * dt + b * h2 + c * h3 + e * h4;
-            *d0 = a + b * dt + c * h2 + e * h3;
-            *d1 = b + c * dt + e * h2;
-            *d2 = c + e * dt;
-            *pred = *d0;
-        });
+    let derivatives = d0
+        .iter_mut()
+        .zip(d1.iter_mut())
+        .zip(d2.iter_mut())
+        .zip(d3.iter());
+    for (((x, v), (((d0, d1), d2), d3)), pred) in x.iter_mut().zip(v).zip(derivatives).zip(pred) {
+        let [a, b, c, e] = [*d0, *d1, *d2, *d3];
+        *x += *v * dt + a * h2 + b * h3 + c * h4 + e * h5;
+        *v += a * dt + b * h2 + c * h3 + e * h4;
+        *d0 = a + b * dt + c * h2 + e * h3;
+        *d1 = b + c * dt + e * h2;
+        *d2 = c + e * dt;
+        *pred = *d0;
+    }
 }
 
 /// Gear's corrector: every derivative moves by its coefficient `s` times the difference between
@@ -262,53 +354,48 @@ fn gear_predict<X, T>(
 fn gear_correct<X, T>(
     x: &mut [X],
     v: &mut [T],
-    d: &mut [Vec<T>; 4],
+    d: &mut [&mut [T]; 4],
     pred: &[T],
     acc: &[T],
     s: [Real; 6],
 ) where
-    X: AddAssign<T> + Send,
+    X: AddAssign<T>,
     T: Derivative + AddAssign,
 {
     let [d0, d1, d2, d3] = d;
-    (
-        x,
-        v,
-        d0.as_mut_slice(),
-        d1.as_mut_slice(),
-        d2.as_mut_slice(),
-        d3.as_mut_slice(),
-        pred,
-        acc,
-    )
-        .into_par_iter()
-        .with_min_len(CHUNK)
-        .for_each(|(x, v, d0, d1, d2, d3, pred, acc)| {
-            let da = *acc - *pred;
-            *x += da * s[0];
-            *v += da * s[1];
-            *d0 += da * s[2];
-            *d1 += da * s[3];
-            *d2 += da * s[4];
-            *d3 += da * s[5];
-        });
+    let derivatives = d0
+        .iter_mut()
+        .zip(d1.iter_mut())
+        .zip(d2.iter_mut())
+        .zip(d3.iter_mut());
+    for (((x, v), (((d0, d1), d2), d3)), (pred, acc)) in x
+        .iter_mut()
+        .zip(v)
+        .zip(derivatives)
+        .zip(pred.iter().zip(acc))
+    {
+        let da = *acc - *pred;
+        *x += da * s[0];
+        *v += da * s[1];
+        *d0 += da * s[2];
+        *d1 += da * s[3];
+        *d2 += da * s[4];
+        *d3 += da * s[5];
+    }
 }
 
 /// Velocity Verlet's first half: the velocity kept in `v0`, the coordinate moved with the old
 /// acceleration `a`, the velocity given its first half-kick.
 fn verlet_predict<X, T>(x: &mut [X], v: &mut [T], a: &[T], v0: &mut [T], dt: Real, h2: Real)
 where
-    X: AddAssign<T> + Send,
+    X: AddAssign<T>,
     T: Derivative + AddAssign,
 {
-    (x, v, a, v0)
-        .into_par_iter()
-        .with_min_len(CHUNK)
-        .for_each(|(x, v, a, v0)| {
-            *v0 = *v;
-            *x += *v * dt + *a * h2;
-            *v += *a * dt;
-        });
+    for (((x, v), a), v0) in x.iter_mut().zip(v).zip(a).zip(v0) {
+        *v0 = *v;
+        *x += *v * dt + *a * h2;
+        *v += *a * dt;
+    }
 }
 
 /// Velocity Verlet's second half: the velocity from the two accelerations, the new one kept.
@@ -316,13 +403,10 @@ fn verlet_correct<T>(v: &mut [T], a: &mut [T], v0: &[T], acc: &[T], dt: Real)
 where
     T: Derivative,
 {
-    (v, a, v0, acc)
-        .into_par_iter()
-        .with_min_len(CHUNK)
-        .for_each(|(v, a, v0, acc)| {
-            *v = *v0 + (*a + *acc) * (dt / 2.0);
-            *a = *acc;
-        });
+    for (((v, a), v0), acc) in v.iter_mut().zip(a).zip(v0).zip(acc) {
+        *v = *v0 + (*a + *acc) * (dt / 2.0);
+        *a = *acc;
+    }
 }
 
 #[cfg(test)]
