@@ -13,7 +13,7 @@
 
 use std::time::Instant;
 
-use polypack::dynamics::{Engine, EngineConfig, IntegratorKind, Particles};
+use polypack::dynamics::{Engine, EngineConfig, IntegratorKind, Particles, StepTimings};
 use polypack::math::{Point, Real};
 use polypack::protocol::MembraneLoading;
 use polypack::sample::{Sample, SampleSpec};
@@ -73,6 +73,13 @@ fn main() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(200);
+    // STEP_REPEAT=r measures r segments per configuration, alternating 1 and 2 threads, and
+    // prints the medians and the median two-thread speed-up of the paired segments.
+    let repeat: usize = std::env::var("STEP_REPEAT")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1)
+        .max(1);
     println!(
         "{:>5} {:>7} {:>7} {:>9} {:>12} {:>16} {:>9} | share of step: vertices, neighbours, contacts, accumulation, membrane, integration",
         "n", "integr", "threads", "contacts", "steps/s", "particle-steps/s", "per core"
@@ -82,56 +89,132 @@ fn main() {
             continue;
         }
         for integrator in IntegratorKind::ALL {
-            for threads in [1usize, 2] {
-                let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .expect("a pool");
-                pool.install(|| {
-                    let config = EngineConfig {
-                        integrator,
-                        ..EngineConfig::default()
-                    };
-                    let mut e = Engine::new(dense(side), config);
-                    let mut membrane =
-                        MembraneLoading::new(0.25 * std::f64::consts::PI, membrane_interval);
-                    membrane.s1 = 1e-3;
-                    membrane.s3 = 1e-3;
-                    e.run(5, &mut membrane).expect("warm-up");
-                    let base = *e.timings();
-                    let steps = (200_000 / (side * side) as u64).clamp(20, 2000);
-                    let start = Instant::now();
-                    e.run(steps, &mut membrane).expect("a stable run");
-                    let wall = start.elapsed().as_secs_f64();
-                    let t = e.timings();
-                    let parts = [
-                        t.world_vertices - base.world_vertices,
-                        t.neighbour_search - base.neighbour_search,
-                        t.contacts - base.contacts,
-                        t.accumulation - base.accumulation,
-                        t.external_loads - base.external_loads,
-                        t.integration - base.integration,
-                    ];
-                    let total: f64 = parts.iter().map(|d| d.as_secs_f64()).sum();
-                    let shares: Vec<String> = parts
-                        .iter()
-                        .map(|d| format!("{:.0}%", 100.0 * d.as_secs_f64() / total))
-                        .collect();
-                    let sps = steps as f64 / wall;
-                    let n = (side * side) as f64;
-                    println!(
-                        "{:>5} {:>7} {:>7} {:>9} {:>12.0} {:>16.3e} {:>9.3e} | {}",
-                        side * side,
-                        integrator.name(),
-                        threads,
-                        e.contacts().len(),
-                        sps,
-                        sps * n,
-                        sps * n / threads as f64,
-                        shares.join(", ")
-                    );
-                });
+            // One engine per thread count, stepped in alternating segments: both follow the same
+            // trajectory (the engine is bit-identical for any thread count), so segment r of
+            // one does the same work as segment r of the other, a fraction of a second apart.
+            let mut runs: Vec<Measured> = [1usize, 2]
+                .into_iter()
+                .map(|threads| Measured::new(side, integrator, threads, membrane_interval))
+                .collect();
+            let steps = (200_000 / (side * side) as u64).clamp(20, 2000);
+            for _ in 0..repeat {
+                for run in &mut runs {
+                    run.segment(steps);
+                }
+            }
+            for run in &runs {
+                run.print(side);
+            }
+            if repeat > 1 {
+                let ratios: Vec<f64> = runs[1]
+                    .rates
+                    .iter()
+                    .zip(&runs[0].rates)
+                    .map(|(two, one)| two / one)
+                    .collect();
+                println!(
+                    "{:>5} {:>7}  2 threads / 1, median of {} paired segments: {:.3} (range {:.2}–{:.2})",
+                    side * side,
+                    integrator.name(),
+                    repeat,
+                    median(&ratios),
+                    ratios.iter().cloned().fold(f64::INFINITY, f64::min),
+                    ratios.iter().cloned().fold(0.0, f64::max),
+                );
             }
         }
+    }
+}
+
+/// One engine on its own pool and what its measured segments gave.
+struct Measured {
+    pool: rayon::ThreadPool,
+    engine: Engine,
+    membrane: MembraneLoading,
+    threads: usize,
+    integrator: IntegratorKind,
+    /// Steps per second of each segment.
+    rates: Vec<f64>,
+    base: StepTimings,
+}
+
+impl Measured {
+    fn new(side: u32, integrator: IntegratorKind, threads: usize, membrane_interval: u32) -> Self {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool");
+        let config = EngineConfig {
+            integrator,
+            ..EngineConfig::default()
+        };
+        let mut engine = Engine::new(dense(side), config);
+        let mut membrane = MembraneLoading::new(0.25 * std::f64::consts::PI, membrane_interval);
+        membrane.s1 = 1e-3;
+        membrane.s3 = 1e-3;
+        pool.install(|| engine.run(5, &mut membrane).expect("warm-up"));
+        let base = *engine.timings();
+        Measured {
+            pool,
+            engine,
+            membrane,
+            threads,
+            integrator,
+            rates: Vec::new(),
+            base,
+        }
+    }
+
+    fn segment(&mut self, steps: u64) {
+        let (engine, membrane) = (&mut self.engine, &mut self.membrane);
+        let wall = self.pool.install(|| {
+            let start = Instant::now();
+            engine.run(steps, membrane).expect("a stable run");
+            start.elapsed().as_secs_f64()
+        });
+        self.rates.push(steps as f64 / wall);
+    }
+
+    fn print(&self, side: u32) {
+        let t = self.engine.timings();
+        let base = &self.base;
+        let parts = [
+            t.world_vertices - base.world_vertices,
+            t.neighbour_search - base.neighbour_search,
+            t.contacts - base.contacts,
+            t.accumulation - base.accumulation,
+            t.external_loads - base.external_loads,
+            t.integration - base.integration,
+        ];
+        let total: f64 = parts.iter().map(|d| d.as_secs_f64()).sum();
+        let shares: Vec<String> = parts
+            .iter()
+            .map(|d| format!("{:.0}%", 100.0 * d.as_secs_f64() / total))
+            .collect();
+        let sps = median(&self.rates);
+        let n = (side * side) as f64;
+        println!(
+            "{:>5} {:>7} {:>7} {:>9} {:>12.0} {:>16.3e} {:>9.3e} | {}",
+            side * side,
+            self.integrator.name(),
+            self.threads,
+            self.engine.contacts().len(),
+            sps,
+            sps * n,
+            sps * n / self.threads as f64,
+            shares.join(", ")
+        );
+    }
+}
+
+/// The median of `values` (the mean of the middle two for an even count).
+fn median(values: &[f64]) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
     }
 }

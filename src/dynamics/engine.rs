@@ -478,14 +478,17 @@ impl Engine {
         if rebuilt {
             self.rebuild_pair_slots();
         }
-        self.timed(Phase::Contacts, |e| e.evaluate_contacts(dt));
+        let loaded = self.timed(Phase::Contacts, |e| e.contacts_beside_loads(loading, dt));
         let mut budget = self.timed(Phase::Accumulation, |e| {
             let budget = e.contact_budget();
             e.check_overlaps().map(|()| budget)
         })?;
-        self.timed(Phase::ExternalLoads, |e| {
-            e.apply_loads(loading, &mut budget)
+        loaded.map_err(|message| DynamicsError::Loading {
+            step: self.step,
+            time: self.time,
+            message,
         })?;
+        self.timed(Phase::ExternalLoads, |e| e.book_loads(&mut budget));
         self.book(&budget, dt);
         self.timed(Phase::Integration, |e| e.sum_and_correct(correct));
         Ok(())
@@ -502,33 +505,11 @@ impl Engine {
         )
     }
 
-    /// The external loads of Eq. (3) (the membrane's, Sec. II B) and the particles that feel
-    /// the boundary damping −λγ m v of Eq. (4), with their powers in `budget`; the forces are
-    /// added to the particles by [`sum_and_correct`](Self::sum_and_correct), in this order.
-    fn apply_loads(
-        &mut self,
-        loading: &mut dyn Loading,
-        budget: &mut Budget,
-    ) -> Result<(), DynamicsError> {
+    /// The powers of the external loads of Eq. (3) (the membrane's, Sec. II B, computed beside
+    /// the contacts) and of the boundary damping −λγ m v of Eq. (4) into `budget`, and the
+    /// order in which [`sum_and_correct`](Self::sum_and_correct) adds them to the particles.
+    fn book_loads(&mut self, budget: &mut Budget) {
         let params = self.config.contact;
-        self.loads.clear();
-        self.damped.clear();
-        {
-            let ctx = LoadContext {
-                step: self.step,
-                time: self.time,
-                particles: &self.particles,
-                polygons: self.world.view(),
-                pairs: self.neighbours.pairs(),
-            };
-            loading
-                .loads(&ctx, &mut self.loads, &mut self.damped)
-                .map_err(|message| DynamicsError::Loading {
-                    step: self.step,
-                    time: self.time,
-                    message,
-                })?;
-        }
         let p = &self.particles;
         for l in &self.loads {
             let k = l.particle as usize;
@@ -549,7 +530,6 @@ impl Engine {
             .sort_by_key(|&l| loads[l as usize].particle);
         self.damped_by_particle.clone_from(&self.damped);
         self.damped_by_particle.sort_unstable();
-        Ok(())
     }
 
     /// The energies of this evaluation into the ledger, and its powers integrated over `dt`.

@@ -139,61 +139,50 @@ impl Engine {
         }
     }
 
-    /// The overlaps and contact forces of every candidate pair, in parallel over fixed chunks of
-    /// the pair list; each pair reads and updates its own history slot, and the chunks' contacts
-    /// are joined in pair order, so the result does not depend on the thread count.
-    pub(super) fn evaluate_contacts(&mut self, dt: Real) {
+    /// The overlaps and contact forces of every candidate pair (see [`contact_phase`]) and,
+    /// beside them on this thread, `loading`'s loads and damped particles into `self.loads`
+    /// and `self.damped`: the two read the same predicted state and write nothing the other
+    /// reads, so a second thread works through the pairs while the first computes the
+    /// membrane's loads, and neither result depends on which thread did what.
+    pub(super) fn contacts_beside_loads(
+        &mut self,
+        loading: &mut dyn Loading,
+        dt: Real,
+    ) -> Result<(), String> {
         self.forget_joined_contacts();
-        let p = &self.particles;
-        let params = self.config.contact;
-        let friction = params.has_friction();
-        let world = self.world.view();
-        let pairs = self.neighbours.pairs();
-        debug_assert_eq!(pairs.len(), self.history.len());
-        let chunks = pairs.len().div_ceil(CONTACT_CHUNK);
-        self.chunk_contacts
-            .resize_with(chunks, ChunkContacts::default);
-        let limit = self.config.max_overlap_fraction;
-        self.chunk_contacts
-            .par_iter_mut()
-            .zip(pairs.par_chunks(CONTACT_CHUNK))
-            .zip(self.history.par_chunks_mut(CONTACT_CHUNK))
-            .zip(self.pair_force.par_chunks_mut(CONTACT_CHUNK))
-            .with_min_len(CONTACT_CHUNKS_PER_TASK)
-            .for_each(|(((out, pairs), history), forces)| {
-                out.contacts.clear();
-                out.too_large = false;
-                for ((&(i, j), slot), pair_force) in pairs.iter().zip(history).zip(forces) {
-                    let (iu, ju) = (i as usize, j as usize);
-                    let (va, vb) = (world.get(iu), world.get(ju));
-                    let Some(ov) = overlap(va, &p.position[iu], vb, &p.position[ju]) else {
-                        *slot = None;
-                        *pair_force = None;
-                        continue;
-                    };
-                    let v_i = p.velocity[iu] + spin_cross(p.omega[iu], &ov.branch_a);
-                    let v_j = p.velocity[ju] + spin_cross(p.omega[ju], &ov.branch_b);
-                    let m_eff = reduced_mass(p.inv_mass[iu], p.inv_mass[ju]);
-                    let old = if friction { slot.as_ref() } else { None };
-                    let (force, history) =
-                        contact_force(&ov, &(v_i - v_j), m_eff, &params, old, dt);
-                    *slot = Some(history);
-                    *pair_force = Some(PairForce {
-                        force: force.force,
-                        torque_i: force.torque_i,
-                        torque_j: force.torque_j,
-                    });
-                    let smaller = p.mass[iu].min(p.mass[ju]);
-                    out.too_large |= !(ov.area / smaller <= limit);
-                    out.contacts.push(Contact {
-                        i,
-                        j,
-                        overlap: ov,
-                        force,
-                        history,
-                    });
-                }
-            });
+        self.loads.clear();
+        self.damped.clear();
+        let Engine {
+            particles,
+            world,
+            neighbours,
+            chunk_contacts,
+            history,
+            pair_force,
+            loads,
+            damped,
+            config,
+            step,
+            time,
+            ..
+        } = self;
+        let (particles, world, pairs) = (&*particles, world.view(), neighbours.pairs());
+        let ctx = LoadContext {
+            step: *step,
+            time: *time,
+            particles,
+            polygons: world,
+            pairs,
+        };
+        let state = PairState {
+            chunk_contacts,
+            history,
+            pair_force,
+        };
+        rayon::in_place_scope(|s| {
+            s.spawn(move |_| contact_phase(particles, world, pairs, config, state, dt));
+            loading.loads(&ctx, loads, damped)
+        })
     }
 
     pub(super) fn check_overlaps(&self) -> Result<(), DynamicsError> {
@@ -231,4 +220,72 @@ impl Engine {
         }
         Ok(())
     }
+}
+
+/// What the contact phase keeps per candidate pair and per chunk.
+struct PairState<'a> {
+    chunk_contacts: &'a mut Vec<ChunkContacts>,
+    history: &'a mut [Option<ContactHistory>],
+    pair_force: &'a mut [Option<PairForce>],
+}
+
+/// The overlaps and contact forces of every candidate pair, in parallel over fixed chunks of
+/// the pair list; each pair reads and updates its own history slot, and the chunks' contacts
+/// are kept in pair order, so the result does not depend on the thread count.
+fn contact_phase(
+    p: &Particles,
+    world: PolygonsView<'_>,
+    pairs: &[(u32, u32)],
+    config: &EngineConfig,
+    state: PairState<'_>,
+    dt: Real,
+) {
+    let params = config.contact;
+    let friction = params.has_friction();
+    debug_assert_eq!(pairs.len(), state.history.len());
+    let chunks = pairs.len().div_ceil(CONTACT_CHUNK);
+    state
+        .chunk_contacts
+        .resize_with(chunks, ChunkContacts::default);
+    let limit = config.max_overlap_fraction;
+    state
+        .chunk_contacts
+        .par_iter_mut()
+        .zip(pairs.par_chunks(CONTACT_CHUNK))
+        .zip(state.history.par_chunks_mut(CONTACT_CHUNK))
+        .zip(state.pair_force.par_chunks_mut(CONTACT_CHUNK))
+        .with_min_len(CONTACT_CHUNKS_PER_TASK)
+        .for_each(|(((out, pairs), history), forces)| {
+            out.contacts.clear();
+            out.too_large = false;
+            for ((&(i, j), slot), pair_force) in pairs.iter().zip(history).zip(forces) {
+                let (iu, ju) = (i as usize, j as usize);
+                let (va, vb) = (world.get(iu), world.get(ju));
+                let Some(ov) = overlap(va, &p.position[iu], vb, &p.position[ju]) else {
+                    *slot = None;
+                    *pair_force = None;
+                    continue;
+                };
+                let v_i = p.velocity[iu] + spin_cross(p.omega[iu], &ov.branch_a);
+                let v_j = p.velocity[ju] + spin_cross(p.omega[ju], &ov.branch_b);
+                let m_eff = reduced_mass(p.inv_mass[iu], p.inv_mass[ju]);
+                let old = if friction { slot.as_ref() } else { None };
+                let (force, history) = contact_force(&ov, &(v_i - v_j), m_eff, &params, old, dt);
+                *slot = Some(history);
+                *pair_force = Some(PairForce {
+                    force: force.force,
+                    torque_i: force.torque_i,
+                    torque_j: force.torque_j,
+                });
+                let smaller = p.mass[iu].min(p.mass[ju]);
+                out.too_large |= !(ov.area / smaller <= limit);
+                out.contacts.push(Contact {
+                    i,
+                    j,
+                    overlap: ov,
+                    force,
+                    history,
+                });
+            }
+        });
 }
