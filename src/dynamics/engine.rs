@@ -29,6 +29,7 @@ mod pairs;
 mod passes;
 
 use pairs::{ChunkContacts, PairForce};
+use passes::PARTICLE_CHUNK;
 
 /// Numerical settings of the engine.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -81,6 +82,12 @@ pub const DEFAULT_STEPS_PER_PERIOD: Real = 20.0;
 ///   such contact of area 2.7e-13 held 2.19e-12 at step 4, when the packing's energy was
 ///   2e-15, and the run stopped there before this count existed.
 pub const ENERGY_GROWTH_STEPS: u32 = 4;
+
+/// What the external loads of one force evaluation put into the ledger beside the contacts.
+struct LoadPowers {
+    /// Their power Σ f·v at the points they act on.
+    external: Real,
+}
 
 /// The energies and powers of one force evaluation, for the ledger.
 #[derive(Clone, Copy, Debug, Default)]
@@ -235,6 +242,11 @@ pub struct Engine {
     loads_by_particle: Vec<u32>,
     /// `damped`, sorted.
     damped_by_particle: Vec<u32>,
+    /// f·v of each boundary damping force of `damped`, in its order.
+    damping_power: Vec<Real>,
+    /// Each particle's kinetic energies of translation and rotation after the last step (0 for
+    /// a fixed particle), summed into the ledger.
+    kinetic: Vec<[Real; 2]>,
     ledger: EnergyLedger,
     step: u64,
     time: Real,
@@ -271,6 +283,8 @@ impl Engine {
             damped: Vec::new(),
             loads_by_particle: Vec::new(),
             damped_by_particle: Vec::new(),
+            damping_power: Vec::new(),
+            kinetic: vec![[0.0; 2]; n],
             ledger: EnergyLedger::default(),
             step: 0,
             time: 0.0,
@@ -425,10 +439,10 @@ impl Engine {
         let moved = self.timed(Phase::WorldVertices, |e| e.predict_and_place(Some(dt)));
         self.time += dt;
         self.step += 1;
-        self.evaluate(loading, dt, moved, Some(dt))?;
+        let not_finite = self.evaluate(loading, dt, moved, Some(dt))?;
         self.timed(Phase::Integration, |e| {
             e.update_ledger_state();
-            e.check_state()
+            e.check_state(not_finite)
         })
     }
 
@@ -466,32 +480,48 @@ impl Engine {
     /// Forces at the current (predicted) state, and the correction when `correct` gives the
     /// step (the initial evaluation has none); `dt` is the time since the previous evaluation
     /// (0 for the initial one), used for the tangential springs and the ledger's integrals, and
-    /// `moved` is [`predict_and_place`](Self::predict_and_place)'s displacement test.
+    /// `moved` is [`predict_and_place`](Self::predict_and_place)'s displacement test. Returns
+    /// the first particle whose state is not finite.
     fn evaluate(
         &mut self,
         loading: &mut dyn Loading,
         dt: Real,
         moved: bool,
         correct: Option<Real>,
-    ) -> Result<(), DynamicsError> {
+    ) -> Result<Option<(usize, &'static str)>, DynamicsError> {
         let rebuilt = self.timed(Phase::NeighbourSearch, |e| e.update_neighbours(moved));
         if rebuilt {
             self.rebuild_pair_slots();
         }
         let loaded = self.timed(Phase::Contacts, |e| e.contacts_beside_loads(loading, dt));
-        let mut budget = self.timed(Phase::Accumulation, |e| {
-            let budget = e.contact_budget();
-            e.check_overlaps().map(|()| budget)
-        })?;
+        self.timed(Phase::Accumulation, |e| e.check_overlaps())?;
         loaded.map_err(|message| DynamicsError::Loading {
             step: self.step,
             time: self.time,
             message,
         })?;
-        self.timed(Phase::ExternalLoads, |e| e.book_loads(&mut budget));
+        let powers = self.timed(Phase::ExternalLoads, Self::load_powers);
+        // The contacts' energies are summed (serially: their order is their value) while the
+        // pool sums the forces and corrects the state; neither reads what the other writes.
+        let chunks = std::mem::take(&mut self.chunk_contacts);
+        let (mut budget, not_finite) = self.timed(Phase::Integration, |e| {
+            if e.particles.len() <= PARTICLE_CHUNK || rayon::current_num_threads() == 1 {
+                // One block of particles: nothing to share.
+                (pairs::contact_budget(&chunks), e.sum_and_correct(correct))
+            } else {
+                rayon::join(
+                    || pairs::contact_budget(&chunks),
+                    || e.sum_and_correct(correct),
+                )
+            }
+        });
+        self.chunk_contacts = chunks;
+        budget.external_power = powers.external;
+        for term in &self.damping_power {
+            budget.viscous_power -= term;
+        }
         self.book(&budget, dt);
-        self.timed(Phase::Integration, |e| e.sum_and_correct(correct));
-        Ok(())
+        Ok(not_finite)
     }
 
     /// The neighbour list at the new world vertices; whether it was rebuilt.
@@ -505,22 +535,25 @@ impl Engine {
         )
     }
 
-    /// The powers of the external loads of Eq. (3) (the membrane's, Sec. II B, computed beside
-    /// the contacts) and of the boundary damping −λγ m v of Eq. (4) into `budget`, and the
-    /// order in which [`sum_and_correct`](Self::sum_and_correct) adds them to the particles.
-    fn book_loads(&mut self, budget: &mut Budget) {
+    /// The power of the external loads of Eq. (3) (the membrane's, Sec. II B, computed beside
+    /// the contacts) and, into `damping_power`, each boundary damping force's f·v (the
+    /// damping −λγ m v of Eq. (4)), both at the predicted state; and the order in which
+    /// [`sum_and_correct`](Self::sum_and_correct) adds the loads to the particles.
+    fn load_powers(&mut self) -> LoadPowers {
         let params = self.config.contact;
         let p = &self.particles;
+        let mut external = 0.0;
         for l in &self.loads {
             let k = l.particle as usize;
             let r = l.point - p.position[k];
-            budget.external_power += l.force.dot(&(p.velocity[k] + spin_cross(p.omega[k], &r)));
+            external += l.force.dot(&(p.velocity[k] + spin_cross(p.omega[k], &r)));
         }
         let boundary_damping = params.lambda * params.gamma;
+        self.damping_power.clear();
         for &k in &self.damped {
             let k = k as usize;
             let f = -p.velocity[k] * (boundary_damping * p.mass[k]);
-            budget.viscous_power -= f.dot(&p.velocity[k]);
+            self.damping_power.push(f.dot(&p.velocity[k]));
         }
         // Each particle's loads in the order they came, then its damping.
         self.loads_by_particle.clear();
@@ -530,6 +563,7 @@ impl Engine {
             .sort_by_key(|&l| loads[l as usize].particle);
         self.damped_by_particle.clone_from(&self.damped);
         self.damped_by_particle.sort_unstable();
+        LoadPowers { external }
     }
 
     /// The energies of this evaluation into the ledger, and its powers integrated over `dt`.
@@ -542,17 +576,14 @@ impl Engine {
         self.ledger.external_work += budget.external_power * dt;
     }
 
+    /// The kinetic energies of the state into the ledger: the particles' terms (left by
+    /// [`sum_and_correct`](Self::sum_and_correct)) summed in particle order.
     fn update_ledger_state(&mut self) {
-        let p = &self.particles;
-        let lambda2 = self.config.contact.lambda * self.config.contact.lambda;
         let mut et = 0.0;
         let mut er = 0.0;
-        for k in 0..p.len() {
-            if p.is_fixed(k) {
-                continue;
-            }
-            et += 0.5 * lambda2 * p.mass[k] * p.velocity[k].norm_squared();
-            er += 0.5 * lambda2 * p.inertia[k] * p.omega[k] * p.omega[k];
+        for &[t, r] in &self.kinetic {
+            et += t;
+            er += r;
         }
         self.ledger.kinetic_translation = et;
         self.ledger.kinetic_rotation = er;
@@ -570,30 +601,22 @@ impl Engine {
         (2.0 * self.config.steps_per_period).max(estimate).ceil()
     }
 
-    fn check_state(&mut self) -> Result<(), DynamicsError> {
-        let p = &self.particles;
-        for k in 0..p.len() {
-            let bad = if !(p.position[k].x.is_finite() && p.position[k].y.is_finite()) {
-                Some("position")
-            } else if !p.angle[k].is_finite() {
-                Some("angle")
-            } else if !(p.velocity[k].x.is_finite() && p.velocity[k].y.is_finite()) {
-                Some("velocity")
-            } else if !p.omega[k].is_finite() {
-                Some("angular velocity")
-            } else {
-                None
-            };
-            if let Some(quantity) = bad {
-                return Err(DynamicsError::NonFinite {
-                    step: self.step,
-                    time: self.time,
-                    particle: k,
-                    quantity,
-                    suggest: self.suggest(),
-                });
-            }
+    /// Stops a run whose state is not finite (`not_finite`: the first such particle and
+    /// quantity) or whose energy grows from nowhere.
+    fn check_state(
+        &mut self,
+        not_finite: Option<(usize, &'static str)>,
+    ) -> Result<(), DynamicsError> {
+        if let Some((particle, quantity)) = not_finite {
+            return Err(DynamicsError::NonFinite {
+                step: self.step,
+                time: self.time,
+                particle,
+                quantity,
+                suggest: self.suggest(),
+            });
         }
+        let p = &self.particles;
         let l = &self.ledger;
         let scale = l.scale();
         // The absolute floor keeps round-off of a packing at rest from counting as growth.

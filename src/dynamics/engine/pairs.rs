@@ -20,6 +20,9 @@ pub(super) const CONTACT_CHUNK: usize = 256;
 /// saves; the 10 × 10 sample's 261 pairs were split 256 + 5.
 pub(super) const CONTACT_CHUNKS_PER_TASK: usize = 2;
 
+/// Candidate pairs from which the contact phase is shared between threads.
+pub(super) const SHARED_FROM_PAIRS: usize = CONTACT_CHUNK * CONTACT_CHUNKS_PER_TASK;
+
 /// The closed contacts of one chunk of the candidate pairs.
 #[derive(Debug, Default)]
 pub(super) struct ChunkContacts {
@@ -69,20 +72,6 @@ impl Engine {
                 .get_mut()
                 .unwrap_or_else(|poisoned| poisoned.into_inner()) = joined;
         }
-    }
-
-    /// The contacts' elastic energies and powers (Eq. (4)), summed in pair order.
-    pub(super) fn contact_budget(&self) -> Budget {
-        let mut b = Budget::default();
-        for c in self.contacts_in_order() {
-            b.elastic_normal += 0.5 * c.force.fn_elastic * c.force.fn_elastic;
-            b.elastic_tangential +=
-                c.force.elastic_energy - 0.5 * c.force.fn_elastic * c.force.fn_elastic;
-            b.viscous_power += c.force.viscous_power;
-            b.elastic_power += c.force.elastic_power;
-            b.sliding_loss += c.force.sliding_loss;
-        }
-        b
     }
 
     /// Gives every candidate pair of the freshly rebuilt neighbour list the history of its
@@ -179,6 +168,11 @@ impl Engine {
             history,
             pair_force,
         };
+        if pairs.len() < SHARED_FROM_PAIRS || rayon::current_num_threads() == 1 {
+            // Too few pairs to share: waking a second thread would cost more than it saves.
+            contact_phase(particles, world, pairs, config, state, dt);
+            return loading.loads(&ctx, loads, damped);
+        }
         rayon::in_place_scope(|s| {
             s.spawn(move |_| contact_phase(particles, world, pairs, config, state, dt));
             loading.loads(&ctx, loads, damped)
@@ -288,4 +282,18 @@ fn contact_phase(
                 });
             }
         });
+}
+
+/// The contacts' elastic energies and powers (Eq. (4)), summed in pair order (the chunks' order).
+pub(super) fn contact_budget(chunks: &[ChunkContacts]) -> Budget {
+    let mut b = Budget::default();
+    for c in chunks.iter().flat_map(|chunk| &chunk.contacts) {
+        b.elastic_normal += 0.5 * c.force.fn_elastic * c.force.fn_elastic;
+        b.elastic_tangential +=
+            c.force.elastic_energy - 0.5 * c.force.fn_elastic * c.force.fn_elastic;
+        b.viscous_power += c.force.viscous_power;
+        b.elastic_power += c.force.elastic_power;
+        b.sliding_loss += c.force.sliding_loss;
+    }
+    b
 }
