@@ -15,13 +15,12 @@ use super::*;
 /// the result, only how the work is shared).
 pub(super) const CONTACT_CHUNK: usize = 256;
 
-/// Fewest chunks a thread takes in the contact phase: the phase is shared only from 512
-/// candidate pairs on (≈ 75 µs of work). Below that, waking a second thread costs more than it
-/// saves; the 10 × 10 sample's 261 pairs were split 256 + 5.
-pub(super) const CONTACT_CHUNKS_PER_TASK: usize = 2;
-
-/// Candidate pairs from which the contact phase is shared between threads.
-pub(super) const SHARED_FROM_PAIRS: usize = CONTACT_CHUNK * CONTACT_CHUNKS_PER_TASK;
+/// Candidate pairs from which the contact phase is shared between threads (≈ 75 µs of work).
+/// Below that, waking a second thread costs more than it saves; the 10 × 10 sample's 261 pairs
+/// were split 256 + 5. Above it every chunk is a task of its own, so that the threads finish
+/// within about one chunk of each other (rayon's adaptive split left pieces of several chunks:
+/// paired 2-thread segments at 10³ and 10⁴ ran 2–13 % faster with single-chunk tasks).
+pub(super) const SHARED_FROM_PAIRS: usize = 2 * CONTACT_CHUNK;
 
 /// The closed contacts of one chunk of the candidate pairs.
 #[derive(Debug, Default)]
@@ -248,7 +247,7 @@ fn contact_phase(
         .zip(pairs.par_chunks(CONTACT_CHUNK))
         .zip(state.history.par_chunks_mut(CONTACT_CHUNK))
         .zip(state.pair_force.par_chunks_mut(CONTACT_CHUNK))
-        .with_min_len(CONTACT_CHUNKS_PER_TASK)
+        .with_max_len(1)
         .for_each(|(((out, pairs), history), forces)| {
             out.contacts.clear();
             out.too_large = false;
