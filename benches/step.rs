@@ -8,6 +8,16 @@
 //! shuffled instead of the sample's order (its lattice cells, row by row): what the memory order
 //! is worth.
 //!
+//! `STEP_REPEAT=r` measures r segments of each configuration instead of one, alternating the
+//! 1-thread and the 2-thread engine segment by segment, and prints the medians and the median
+//! of the r paired speed-ups (on a shared host single runs scatter by ± 30–60 %; segments a
+//! fraction of a second apart share most of it).
+//!
+//! The shares are those of `StepTimings`' phases: vertices (prediction, world vertices and the
+//! neighbour list's test), neighbours (rebuilds), contacts (with the membrane's loads beside
+//! them), accumulation (the overlap check), membrane (the loads' powers and order), integration
+//! (force sums and correction with the contacts' energies beside them, then the checks).
+//!
 //! Run with `cargo bench --bench step`. Prints a table (criterion is not used: one measurement
 //! per configuration is a few hundred steps of a state that must not drift far from dense).
 

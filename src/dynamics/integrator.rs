@@ -220,6 +220,32 @@ pub(crate) struct DofBlock<'a> {
 }
 
 impl<'a> DofBlock<'a> {
+    /// The four arrays split into blocks of `size` consecutive particles, in order, each with
+    /// the index of its first particle.
+    pub(crate) fn split(
+        position: &'a mut [Point],
+        angle: &'a mut [Real],
+        velocity: &'a mut [Vector],
+        omega: &'a mut [Real],
+        size: usize,
+    ) -> impl Iterator<Item = (usize, DofBlock<'a>)> {
+        position
+            .chunks_mut(size)
+            .zip(angle.chunks_mut(size))
+            .zip(velocity.chunks_mut(size))
+            .zip(omega.chunks_mut(size))
+            .enumerate()
+            .map(move |(b, (((position, angle), velocity), omega))| {
+                let block = DofBlock {
+                    position,
+                    angle,
+                    velocity,
+                    omega,
+                };
+                (b * size, block)
+            })
+    }
+
     /// Every particle of `p` as one block.
     fn of(p: &'a mut Particles) -> Self {
         DofBlock {
@@ -413,6 +439,86 @@ where
 mod tests {
     use super::*;
     use crate::math::Point;
+
+    /// Predicting and correcting block by block, with any block size (the engine's parallel
+    /// passes), gives the same bits as the whole arrays at once.
+    #[test]
+    fn blocks_give_the_bits_of_the_whole_arrays() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let n = 37;
+        let shape = crate::geometry::ConvexPolygon::from_world_vertices(&[
+            Point::new(0.0, 0.0),
+            Point::new(1.0, 0.0),
+            Point::new(0.0, 1.0),
+        ])
+        .unwrap()
+        .0;
+        let mut p = Particles::new();
+        for _ in 0..n {
+            p.push(
+                shape.clone(),
+                Point::new(rng.random(), rng.random()),
+                rng.random(),
+            );
+        }
+        let mut r =
+            |len: usize| -> Vec<Real> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
+        let vectors = |x: Vec<Real>| -> Vec<Vector> {
+            x.chunks(2).map(|c| Vector::new(c[0], c[1])).collect()
+        };
+        p.velocity = vectors(r(2 * n));
+        p.omega = r(n);
+        let acc = vectors(r(2 * n));
+        let alpha = r(n);
+        for kind in IntegratorKind::ALL {
+            let mut state = IntegratorState::new(kind, n);
+            match &mut state {
+                IntegratorState::Gear5 { lin, ang, .. } => {
+                    for d in lin.iter_mut() {
+                        *d = vectors(r(2 * n));
+                    }
+                    for d in ang.iter_mut() {
+                        *d = r(n);
+                    }
+                }
+                IntegratorState::Verlet { lin, ang, .. } => {
+                    *lin = vectors(r(2 * n));
+                    *ang = r(n);
+                }
+            }
+            let (mut whole_p, mut whole) = (p.clone(), state.clone());
+            whole.predict(&mut whole_p, 0.01);
+            whole.correct(&mut whole_p, &acc, &alpha, 0.01);
+            for size in [1, 5, 36, 37, 100] {
+                let (mut q, mut s) = (p.clone(), state.clone());
+                let dofs = DofBlock::split(
+                    &mut q.position,
+                    &mut q.angle,
+                    &mut q.velocity,
+                    &mut q.omega,
+                    size,
+                );
+                for ((first, mut dof), mut block) in dofs.zip(s.blocks(size)) {
+                    let last = first + dof.position.len();
+                    block.predict(&mut dof, 0.01);
+                    block.correct(&mut dof, &acc[first..last], &alpha[first..last], 0.01);
+                }
+                assert_eq!(q, whole_p, "{kind}, blocks of {size}");
+                assert_eq!(s, whole, "{kind}, blocks of {size}");
+                let bits = |v: &[Point]| {
+                    v.iter()
+                        .map(|x| (x.x.to_bits(), x.y.to_bits()))
+                        .collect::<Vec<_>>()
+                };
+                assert_eq!(bits(&q.position), bits(&whole_p.position));
+            }
+            assert_ne!(
+                whole_p.position, p.position,
+                "{kind}: the step moved the particles"
+            );
+        }
+    }
 
     /// A harmonic oscillator ẍ = −x (with optional damping −c ẋ) integrated to t = 2π.
     fn oscillator_error(kind: IntegratorKind, steps: usize, c: Real) -> Real {

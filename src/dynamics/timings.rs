@@ -38,18 +38,25 @@ impl StepTimings {
     }
 }
 
-/// A part of the step that [`StepTimings`] reports.
+/// A part of the step that [`StepTimings`] reports. The step's parallel passes do several
+/// things at once, so a phase is named for its main part and says what runs beside it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Phase {
+    /// The prediction, the world vertices and the neighbour list's displacement test (one
+    /// pass).
     WorldVertices,
+    /// Rebuilding the neighbour list and its per-pair slots, when it must be.
     NeighbourSearch,
+    /// The overlaps and contact forces, with the membrane's loads (or another
+    /// [`Loading`](super::Loading)'s) computed beside them on the stepping thread.
     Contacts,
-    /// The per-particle sums of the contact forces, the contacts' energies and the overlap
-    /// check.
+    /// The overlap-area check.
     Accumulation,
-    /// The membrane's loads (or another [`Loading`](super::Loading)'s) and the boundary damping.
+    /// The external loads' and the boundary damping's powers, and the order the loads are added
+    /// in.
     ExternalLoads,
-    /// Prediction, correction, the kinetic energy and the state check.
+    /// The per-particle force sums, accelerations and correction (one pass) with the contacts'
+    /// energies summed beside them, then the kinetic energy and the state check.
     Integration,
 }
 

@@ -178,6 +178,7 @@ impl Engine {
         })
     }
 
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // deliberate: a NaN area must fail the test
     pub(super) fn check_overlaps(&self) -> Result<(), DynamicsError> {
         if !self.chunk_contacts.iter().any(|c| c.too_large) {
             return Ok(());
@@ -225,6 +226,7 @@ struct PairState<'a> {
 /// The overlaps and contact forces of every candidate pair, in parallel over fixed chunks of
 /// the pair list; each pair reads and updates its own history slot, and the chunks' contacts
 /// are kept in pair order, so the result does not depend on the thread count.
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // deliberate: a NaN area must fail the test
 fn contact_phase(
     p: &Particles,
     world: PolygonsView<'_>,

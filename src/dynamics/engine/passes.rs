@@ -29,24 +29,11 @@ impl Engine {
         let (neighbours, radii) = (&self.neighbours, &self.radii);
         let (mut rest, offsets) = self.world.parts_mut();
         let mut blocks = Vec::with_capacity(position.len().div_ceil(PARTICLE_CHUNK));
-        let dofs = position
-            .chunks_mut(PARTICLE_CHUNK)
-            .zip(angle.chunks_mut(PARTICLE_CHUNK))
-            .zip(velocity.chunks_mut(PARTICLE_CHUNK))
-            .zip(omega.chunks_mut(PARTICLE_CHUNK));
-        let integrators = self.integrator.blocks(PARTICLE_CHUNK);
-        for ((first, (((position, angle), velocity), omega)), integrator) in
-            (0..).step_by(PARTICLE_CHUNK).zip(dofs).zip(integrators)
-        {
-            let last = first + position.len();
+        let dofs = DofBlock::split(position, angle, velocity, omega, PARTICLE_CHUNK);
+        for ((first, dof), integrator) in dofs.zip(self.integrator.blocks(PARTICLE_CHUNK)) {
+            let last = first + dof.position.len();
             let (vertices, tail) = rest.split_at_mut(offsets[last] - offsets[first]);
             rest = tail;
-            let dof = DofBlock {
-                position,
-                angle,
-                velocity,
-                omega,
-            };
             blocks.push((first, dof, integrator, vertices));
         }
         blocks
@@ -102,11 +89,7 @@ impl Engine {
         let (mass, inertia) = (&*mass, &*inertia);
         let (inv_mass, inv_inertia) = (&*inv_mass, &*inv_inertia);
         let mut blocks = Vec::with_capacity(position.len().div_ceil(PARTICLE_CHUNK));
-        let dofs = position
-            .chunks_mut(PARTICLE_CHUNK)
-            .zip(angle.chunks_mut(PARTICLE_CHUNK))
-            .zip(velocity.chunks_mut(PARTICLE_CHUNK))
-            .zip(omega.chunks_mut(PARTICLE_CHUNK));
+        let dofs = DofBlock::split(position, angle, velocity, omega, PARTICLE_CHUNK);
         let sums = self
             .force
             .chunks_mut(PARTICLE_CHUNK)
@@ -115,18 +98,7 @@ impl Engine {
             .zip(self.alpha.chunks_mut(PARTICLE_CHUNK))
             .zip(self.kinetic.chunks_mut(PARTICLE_CHUNK));
         let integrators = self.integrator.blocks(PARTICLE_CHUNK);
-        for (((first, (((position, angle), velocity), omega)), sums), integrator) in (0..)
-            .step_by(PARTICLE_CHUNK)
-            .zip(dofs)
-            .zip(sums)
-            .zip(integrators)
-        {
-            let dof = DofBlock {
-                position,
-                angle,
-                velocity,
-                omega,
-            };
+        for (((first, dof), sums), integrator) in dofs.zip(sums).zip(integrators) {
             blocks.push((first, dof, sums, integrator));
         }
         blocks
