@@ -544,6 +544,47 @@ mod tests {
         out
     }
 
+    /// The displacement test asked block by block says what it says of all particles at once,
+    /// and only a block holding a particle that moved says so.
+    #[test]
+    fn displacement_test_in_blocks_agrees_with_the_whole() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut scene = random_scene(&mut rng, 40, 10.0, (0.3, 0.6));
+        let mut list = NeighbourList::new(0.2);
+        assert!(scene.update(&mut list), "the first update builds");
+        let blocks = |list: &NeighbourList, scene: &Scene, size: usize| -> Vec<bool> {
+            (0..scene.positions.len())
+                .step_by(size)
+                .map(|first| {
+                    let last = (first + size).min(scene.positions.len());
+                    list.moved_too_far_in(
+                        first,
+                        &scene.positions[first..last],
+                        &scene.angles[first..last],
+                        &scene.radii[first..last],
+                    )
+                })
+                .collect()
+        };
+        assert!(blocks(&list, &scene, 7).iter().all(|&moved| !moved));
+        // Particle 23 moves by more than skin/2, the others by less.
+        for (k, x) in scene.positions.iter_mut().enumerate() {
+            x.x += if k == 23 { 0.11 } else { 0.09 };
+        }
+        for size in [1, 7, 40, 64] {
+            let moved = blocks(&list, &scene, size);
+            assert_eq!(moved.iter().filter(|&&m| m).count(), 1, "blocks of {size}");
+            assert!(moved[23 / size], "blocks of {size}");
+        }
+        let whole = list.moved_too_far_in(0, &scene.positions, &scene.angles, &scene.radii);
+        assert!(whole);
+        // A list built for fewer particles: any block past its end has moved.
+        let (p, a, r) = (&scene.positions[..3], &scene.angles[..3], &scene.radii[..3]);
+        assert!(list.moved_too_far_in(39, p, a, r));
+        assert!(scene.update(&mut list), "the move rebuilds the list");
+        assert!(!list.moved_too_far_in(0, &scene.positions, &scene.angles, &scene.radii));
+    }
+
     /// The guarantee: every pair of currently intersecting exact boxes is a candidate.
     fn assert_covers(list: &NeighbourList, scene: &Scene) {
         let have: BTreeSet<_> = list.pairs().iter().copied().collect();
