@@ -12,6 +12,7 @@
 //! correction) and `pairs` the contact phase over chunks of candidate pairs with what it keeps
 //! per pair. A step waits for its threads three times, once per parallel pass.
 
+use std::sync::atomic::AtomicBool;
 use std::sync::{Mutex, OnceLock};
 
 use crate::contact::NeighbourList;
@@ -82,6 +83,14 @@ pub const DEFAULT_STEPS_PER_PERIOD: Real = 20.0;
 ///   such contact of area 2.7e-13 held 2.19e-12 at step 4, when the packing's energy was
 ///   2e-15, and the run stopped there before this count existed.
 pub const ENERGY_GROWTH_STEPS: u32 = 4;
+
+/// A particle's position and velocities at a force evaluation.
+#[derive(Clone, Copy, Debug, Default)]
+struct Predicted {
+    position: Point,
+    velocity: Vector,
+    omega: Real,
+}
 
 /// What the external loads of one force evaluation put into the ledger beside the contacts.
 struct LoadPowers {
@@ -212,6 +221,21 @@ pub struct Engine {
     /// not in contact at the last force evaluation. Remapped from `contacts` at every rebuild of
     /// the list, so that a contact finds its history without a search.
     history: Vec<Option<ContactHistory>>,
+    /// The same slots as they were before the last evaluation: what it started from (the
+    /// tangential springs), kept so that its contacts can be computed again
+    /// ([`Engine::contacts`]). The two are swapped at each evaluation.
+    history_before: Vec<Option<ContactHistory>>,
+    /// The contact histories of a restored snapshot, until the rebuild that maps them onto the
+    /// neighbour list.
+    restored: Option<Vec<(u32, u32, ContactHistory)>>,
+    /// Whether [`Engine::contacts`] was asked for since the last evaluation: the next one then
+    /// keeps its contacts in full instead of computing them again when asked.
+    contacts_asked: AtomicBool,
+    /// The position and velocities of each particle at the last evaluation (the predicted
+    /// state), for computing its contacts again.
+    predicted: Vec<Predicted>,
+    /// The dt of the last evaluation.
+    last_dt: Real,
     /// Each chunk's closed contacts of the last evaluation (buffers kept between steps); in
     /// chunk order they are the contacts sorted by pair.
     chunk_contacts: Vec<ChunkContacts>,
@@ -267,6 +291,11 @@ impl Engine {
             integrator: IntegratorState::new(config.integrator, n),
             neighbours: NeighbourList::new(config.skin),
             history: Vec::new(),
+            history_before: Vec::new(),
+            restored: None,
+            contacts_asked: AtomicBool::new(false),
+            predicted: vec![Predicted::default(); n],
+            last_dt: 0.0,
             chunk_contacts: Vec::new(),
             pair_force: Vec::new(),
             incidence_start: Vec::new(),
@@ -353,10 +382,7 @@ impl Engine {
             velocity: p.velocity.clone(),
             omega: p.omega.clone(),
             integrator: self.integrator.clone(),
-            history: self
-                .contacts_in_order()
-                .map(|c| (c.i, c.j, c.history))
-                .collect(),
+            history: self.histories(),
             ledger: self.ledger,
         }
     }
@@ -398,20 +424,8 @@ impl Engine {
         self.particles.omega.clone_from(&snapshot.omega);
         self.integrator = snapshot.integrator.clone();
         self.forget_joined_contacts();
-        self.chunk_contacts = vec![ChunkContacts {
-            contacts: snapshot
-                .history
-                .iter()
-                .map(|&(i, j, history)| Contact {
-                    i,
-                    j,
-                    overlap: Overlap::default(),
-                    force: ContactForce::default(),
-                    history,
-                })
-                .collect(),
-            too_large: false,
-        }];
+        self.chunk_contacts.clear();
+        self.restored = Some(snapshot.history.clone());
         self.ledger = snapshot.ledger;
         self.energy_excess_steps = 0;
         self.neighbours.invalidate();
@@ -492,6 +506,9 @@ impl Engine {
         let rebuilt = self.timed(Phase::NeighbourSearch, |e| e.update_neighbours(moved));
         if rebuilt {
             self.rebuild_pair_slots();
+        } else {
+            // Last evaluation's histories are this one's starting point.
+            std::mem::swap(&mut self.history, &mut self.history_before);
         }
         let loaded = self.timed(Phase::Contacts, |e| e.contacts_beside_loads(loading, dt));
         self.timed(Phase::Accumulation, |e| e.check_overlaps())?;

@@ -25,10 +25,29 @@ pub(super) const SHARED_FROM_PAIRS: usize = 2 * CONTACT_CHUNK;
 /// The closed contacts of one chunk of the candidate pairs.
 #[derive(Debug, Default)]
 pub(super) struct ChunkContacts {
+    /// Each closed contact, in pair order: what the step needs of it.
+    pub(super) closed: Vec<Closed>,
+    /// The closed contacts in full, when the evaluation kept them (see
+    /// [`Engine::contacts`]); empty otherwise.
     pub(super) contacts: Vec<Contact>,
     /// Whether one of them fails the overlap-area bound (found again, in order, by
     /// `check_overlaps`).
     pub(super) too_large: bool,
+}
+
+/// What the step keeps of a closed contact: 56 B instead of a [`Contact`]'s 280 B, which,
+/// written for every contact at every step, cost 6–14 % of a step (10³–10⁴, measured by not
+/// writing them).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Closed {
+    pub(super) i: u32,
+    pub(super) j: u32,
+    /// Its index in the candidate pair list.
+    pub(super) pair: u32,
+    /// Its terms of the contacts' energies and powers, in the order of [`Budget`]'s first
+    /// five fields: ½ f_n,el², the tangential spring's energy, the viscous power, the normal
+    /// springs' power, the sliding loss.
+    pub(super) energy: [Real; 5],
 }
 
 /// A contact's force on its second particle and its torques, kept per candidate pair.
@@ -41,8 +60,16 @@ pub(super) struct PairForce {
 
 impl Engine {
     /// The closed contacts after the last force evaluation, sorted by pair.
+    ///
+    /// A step keeps of each contact only what it needs (`Closed`). The full list is made here,
+    /// at the first call after an evaluation: joined from the chunks when that evaluation kept
+    /// the contacts in full (it does when they were asked for after the evaluation before, as
+    /// when every step is recorded), otherwise computed again from the evaluation's state —
+    /// the same pure functions of the same inputs, so the same bits.
     pub fn contacts(&self) -> &[Contact] {
         self.contacts.get_or_init(|| {
+            self.contacts_asked
+                .store(true, std::sync::atomic::Ordering::Relaxed);
             let mut joined = std::mem::take(
                 &mut *self
                     .spare_contacts
@@ -50,17 +77,81 @@ impl Engine {
                     .unwrap_or_else(|poisoned| poisoned.into_inner()),
             );
             joined.clear();
-            for chunk in &self.chunk_contacts {
-                joined.extend_from_slice(&chunk.contacts);
+            if let Some(restored) = &self.restored {
+                joined.extend(restored.iter().map(|&(i, j, history)| Contact {
+                    i,
+                    j,
+                    overlap: Overlap::default(),
+                    force: ContactForce::default(),
+                    history,
+                }));
+            } else if self
+                .chunk_contacts
+                .iter()
+                .all(|c| c.closed.len() == c.contacts.len())
+            {
+                for chunk in &self.chunk_contacts {
+                    joined.extend_from_slice(&chunk.contacts);
+                }
+            } else {
+                let chunks = self.chunk_contacts.par_iter().map(|chunk| {
+                    chunk
+                        .closed
+                        .iter()
+                        .map(|c| self.contact_again(c))
+                        .collect::<Vec<_>>()
+                });
+                let chunks: Vec<Vec<Contact>> = chunks.collect();
+                for chunk in chunks {
+                    joined.extend(chunk);
+                }
             }
             joined
         })
     }
 
-    /// The closed contacts after the last force evaluation, sorted by pair, without joining
-    /// them into one list.
-    pub(super) fn contacts_in_order(&self) -> impl Iterator<Item = &Contact> {
-        self.chunk_contacts.iter().flat_map(|chunk| &chunk.contacts)
+    /// The closed contact `c` of the last evaluation in full, computed again from that
+    /// evaluation's state (world vertices, the predicted positions and velocities, the history
+    /// it started from and its dt).
+    fn contact_again(&self, c: &Closed) -> Contact {
+        let p = &self.particles;
+        let params = self.config.contact;
+        let (iu, ju) = (c.i as usize, c.j as usize);
+        let (a, b) = (&self.predicted[iu], &self.predicted[ju]);
+        let world = self.world.view();
+        let ov = overlap(world.get(iu), &a.position, world.get(ju), &b.position)
+            .expect("a contact of the last evaluation overlaps at its state");
+        let v_i = a.velocity + spin_cross(a.omega, &ov.branch_a);
+        let v_j = b.velocity + spin_cross(b.omega, &ov.branch_b);
+        let m_eff = reduced_mass(p.inv_mass[iu], p.inv_mass[ju]);
+        let old = if params.has_friction() {
+            self.history_before[c.pair as usize].as_ref()
+        } else {
+            None
+        };
+        let (force, history) = contact_force(&ov, &(v_i - v_j), m_eff, &params, old, self.last_dt);
+        Contact {
+            i: c.i,
+            j: c.j,
+            overlap: ov,
+            force,
+            history,
+        }
+    }
+
+    /// (i, j, history) of every closed contact after the last evaluation, in pair order.
+    pub(super) fn histories(&self) -> Vec<(u32, u32, ContactHistory)> {
+        if let Some(restored) = &self.restored {
+            return restored.clone();
+        }
+        self.chunk_contacts
+            .iter()
+            .flat_map(|chunk| &chunk.closed)
+            .map(|c| {
+                let history = self.history[c.pair as usize].expect("a closed contact's history");
+                (c.i, c.j, history)
+            })
+            .collect()
     }
 
     /// Forgets the joined contact list (the contacts are about to change), keeping its buffer.
@@ -73,23 +164,24 @@ impl Engine {
         }
     }
 
-    /// Gives every candidate pair of the freshly rebuilt neighbour list the history of its
-    /// contact at the last evaluation (a merge of the two sorted lists), `None` for the rest.
+    /// Gives every candidate pair of the freshly rebuilt neighbour list, in `history_before`,
+    /// the history of its contact at the last evaluation (a merge of the two sorted lists),
+    /// `None` for the rest.
     pub(super) fn remap_history(&mut self) {
+        let old = self.histories();
+        self.restored = None;
         let pairs = self.neighbours.pairs();
-        self.history.clear();
-        self.history.resize(pairs.len(), None);
-        let mut old = self
-            .chunk_contacts
-            .iter()
-            .flat_map(|chunk| &chunk.contacts)
-            .peekable();
-        for (slot, &pair) in self.history.iter_mut().zip(pairs) {
-            while old.next_if(|c| (c.i, c.j) < pair).is_some() {}
-            if let Some(c) = old.next_if(|c| (c.i, c.j) == pair) {
-                *slot = Some(c.history);
+        self.history_before.clear();
+        self.history_before.resize(pairs.len(), None);
+        let mut old = old.into_iter().peekable();
+        for (slot, &pair) in self.history_before.iter_mut().zip(pairs) {
+            while old.next_if(|c| (c.0, c.1) < pair).is_some() {}
+            if let Some(c) = old.next_if(|c| (c.0, c.1) == pair) {
+                *slot = Some(c.2);
             }
         }
+        self.history.clear();
+        self.history.resize(pairs.len(), None);
     }
 
     /// The per-pair slots and the per-particle incidence lists of the freshly rebuilt neighbour
@@ -140,12 +232,15 @@ impl Engine {
         self.forget_joined_contacts();
         self.loads.clear();
         self.damped.clear();
+        self.last_dt = dt;
+        let keep = std::mem::take(self.contacts_asked.get_mut());
         let Engine {
             particles,
             world,
             neighbours,
             chunk_contacts,
             history,
+            history_before,
             pair_force,
             loads,
             damped,
@@ -165,7 +260,9 @@ impl Engine {
         let state = PairState {
             chunk_contacts,
             history,
+            history_before,
             pair_force,
+            keep,
         };
         if pairs.len() < SHARED_FROM_PAIRS || rayon::current_num_threads() == 1 {
             // Too few pairs to share: waking a second thread would cost more than it saves.
@@ -184,7 +281,7 @@ impl Engine {
             return Ok(());
         }
         let limit = self.config.max_overlap_fraction;
-        for c in self.contacts_in_order() {
+        for c in self.contacts() {
             let (i, j) = (c.i as usize, c.j as usize);
             let smaller = self.particles.mass[i].min(self.particles.mass[j]);
             let fraction = c.overlap.area / smaller;
@@ -219,8 +316,13 @@ impl Engine {
 /// What the contact phase keeps per candidate pair and per chunk.
 struct PairState<'a> {
     chunk_contacts: &'a mut Vec<ChunkContacts>,
+    /// Each pair's history after this evaluation (written).
     history: &'a mut [Option<ContactHistory>],
+    /// Each pair's history before it (read).
+    history_before: &'a [Option<ContactHistory>],
     pair_force: &'a mut [Option<PairForce>],
+    /// Whether to keep the contacts in full.
+    keep: bool,
 }
 
 /// The overlaps and contact forces of every candidate pair, in parallel over fixed chunks of
@@ -243,17 +345,24 @@ fn contact_phase(
         .chunk_contacts
         .resize_with(chunks, ChunkContacts::default);
     let limit = config.max_overlap_fraction;
+    let keep = state.keep;
     state
         .chunk_contacts
         .par_iter_mut()
+        .enumerate()
         .zip(pairs.par_chunks(CONTACT_CHUNK))
         .zip(state.history.par_chunks_mut(CONTACT_CHUNK))
+        .zip(state.history_before.par_chunks(CONTACT_CHUNK))
         .zip(state.pair_force.par_chunks_mut(CONTACT_CHUNK))
         .with_max_len(1)
-        .for_each(|(((out, pairs), history), forces)| {
+        .for_each(|(((((chunk, out), pairs), history), before), forces)| {
+            out.closed.clear();
             out.contacts.clear();
             out.too_large = false;
-            for ((&(i, j), slot), pair_force) in pairs.iter().zip(history).zip(forces) {
+            let first = chunk * CONTACT_CHUNK;
+            let slots = history.iter_mut().zip(before).zip(forces);
+            for (k, (&(i, j), ((slot, before), pair_force))) in pairs.iter().zip(slots).enumerate()
+            {
                 let (iu, ju) = (i as usize, j as usize);
                 let (va, vb) = (world.get(iu), world.get(ju));
                 let Some(ov) = overlap(va, &p.position[iu], vb, &p.position[ju]) else {
@@ -264,7 +373,7 @@ fn contact_phase(
                 let v_i = p.velocity[iu] + spin_cross(p.omega[iu], &ov.branch_a);
                 let v_j = p.velocity[ju] + spin_cross(p.omega[ju], &ov.branch_b);
                 let m_eff = reduced_mass(p.inv_mass[iu], p.inv_mass[ju]);
-                let old = if friction { slot.as_ref() } else { None };
+                let old = if friction { before.as_ref() } else { None };
                 let (force, history) = contact_force(&ov, &(v_i - v_j), m_eff, &params, old, dt);
                 *slot = Some(history);
                 *pair_force = Some(PairForce {
@@ -274,13 +383,28 @@ fn contact_phase(
                 });
                 let smaller = p.mass[iu].min(p.mass[ju]);
                 out.too_large |= !(ov.area / smaller <= limit);
-                out.contacts.push(Contact {
+                let elastic_normal = 0.5 * force.fn_elastic * force.fn_elastic;
+                out.closed.push(Closed {
                     i,
                     j,
-                    overlap: ov,
-                    force,
-                    history,
+                    pair: (first + k) as u32,
+                    energy: [
+                        elastic_normal,
+                        force.elastic_energy - 0.5 * force.fn_elastic * force.fn_elastic,
+                        force.viscous_power,
+                        force.elastic_power,
+                        force.sliding_loss,
+                    ],
                 });
+                if keep {
+                    out.contacts.push(Contact {
+                        i,
+                        j,
+                        overlap: ov,
+                        force,
+                        history,
+                    });
+                }
             }
         });
 }
@@ -288,13 +412,19 @@ fn contact_phase(
 /// The contacts' elastic energies and powers (Eq. (4)), summed in pair order (the chunks' order).
 pub(super) fn contact_budget(chunks: &[ChunkContacts]) -> Budget {
     let mut b = Budget::default();
-    for c in chunks.iter().flat_map(|chunk| &chunk.contacts) {
-        b.elastic_normal += 0.5 * c.force.fn_elastic * c.force.fn_elastic;
-        b.elastic_tangential +=
-            c.force.elastic_energy - 0.5 * c.force.fn_elastic * c.force.fn_elastic;
-        b.viscous_power += c.force.viscous_power;
-        b.elastic_power += c.force.elastic_power;
-        b.sliding_loss += c.force.sliding_loss;
+    for c in chunks.iter().flat_map(|chunk| &chunk.closed) {
+        let [
+            elastic_normal,
+            elastic_tangential,
+            viscous,
+            elastic_power,
+            sliding,
+        ] = c.energy;
+        b.elastic_normal += elastic_normal;
+        b.elastic_tangential += elastic_tangential;
+        b.viscous_power += viscous;
+        b.elastic_power += elastic_power;
+        b.sliding_loss += sliding;
     }
     b
 }

@@ -14,9 +14,9 @@ use crate::dynamics::integrator::DofBlock;
 pub(super) const PARTICLE_CHUNK: usize = 256;
 
 impl Engine {
-    /// The prediction of the step (when `dt` is given) and the world vertices of every
-    /// particle, in parallel over blocks of particles; whether a particle moved too far for the
-    /// neighbour list (its displacement test, made in the same pass).
+    /// The prediction of the step (when `dt` is given), kept in `predicted`, and the world
+    /// vertices of every particle, in parallel over blocks of particles; whether a particle
+    /// moved too far for the neighbour list (its displacement test, made in the same pass).
     pub(super) fn predict_and_place(&mut self, dt: Option<Real>) -> bool {
         let Particles {
             position,
@@ -30,17 +30,26 @@ impl Engine {
         let (mut rest, offsets) = self.world.parts_mut();
         let mut blocks = Vec::with_capacity(position.len().div_ceil(PARTICLE_CHUNK));
         let dofs = DofBlock::split(position, angle, velocity, omega, PARTICLE_CHUNK);
-        for ((first, dof), integrator) in dofs.zip(self.integrator.blocks(PARTICLE_CHUNK)) {
+        let integrators = self.integrator.blocks(PARTICLE_CHUNK);
+        let predicted = self.predicted.chunks_mut(PARTICLE_CHUNK);
+        for (((first, dof), integrator), predicted) in dofs.zip(integrators).zip(predicted) {
             let last = first + dof.position.len();
             let (vertices, tail) = rest.split_at_mut(offsets[last] - offsets[first]);
             rest = tail;
-            blocks.push((first, dof, integrator, vertices));
+            blocks.push((first, dof, integrator, vertices, predicted));
         }
         blocks
             .into_par_iter()
-            .map(|(first, mut dof, mut integrator, vertices)| {
+            .map(|(first, mut dof, mut integrator, vertices, predicted)| {
                 if let Some(dt) = dt {
                     integrator.predict(&mut dof, dt);
+                }
+                for (i, state) in predicted.iter_mut().enumerate() {
+                    *state = Predicted {
+                        position: dof.position[i],
+                        velocity: dof.velocity[i],
+                        omega: dof.omega[i],
+                    };
                 }
                 let base = offsets[first];
                 for (k, (x, a)) in dof.position.iter().zip(dof.angle.iter()).enumerate() {
