@@ -114,22 +114,22 @@ impl Engine {
     /// evaluation's state (world vertices, the predicted positions and velocities, the history
     /// it started from and its dt).
     fn contact_again(&self, c: &Closed) -> Contact {
-        let p = &self.particles;
         let params = self.config.contact;
-        let (iu, ju) = (c.i as usize, c.j as usize);
-        let (a, b) = (&self.predicted[iu], &self.predicted[ju]);
-        let world = self.world.view();
-        let ov = overlap(world.get(iu), &a.position, world.get(ju), &b.position)
-            .expect("a contact of the last evaluation overlaps at its state");
-        let v_i = a.velocity + spin_cross(a.omega, &ov.branch_a);
-        let v_j = b.velocity + spin_cross(b.omega, &ov.branch_b);
-        let m_eff = reduced_mass(p.inv_mass[iu], p.inv_mass[ju]);
         let old = if params.has_friction() {
             self.history_before[c.pair as usize].as_ref()
         } else {
             None
         };
-        let (force, history) = contact_force(&ov, &(v_i - v_j), m_eff, &params, old, self.last_dt);
+        let at = Evaluation {
+            world: self.world.view(),
+            state: &self.predicted,
+            inv_mass: &self.particles.inv_mass,
+            params: &params,
+            dt: self.last_dt,
+        };
+        let (ov, force, history) = at
+            .contact(c.i, c.j, old)
+            .expect("a contact of the last evaluation overlaps at its state");
         Contact {
             i: c.i,
             j: c.j,
@@ -242,6 +242,7 @@ impl Engine {
             history,
             history_before,
             pair_force,
+            predicted,
             loads,
             damped,
             config,
@@ -266,11 +267,11 @@ impl Engine {
         };
         if pairs.len() < SHARED_FROM_PAIRS || rayon::current_num_threads() == 1 {
             // Too few pairs to share: waking a second thread would cost more than it saves.
-            contact_phase(particles, world, pairs, config, state, dt);
+            contact_phase(particles, predicted, world, pairs, config, state, dt);
             return loading.loads(&ctx, loads, damped);
         }
         rayon::in_place_scope(|s| {
-            s.spawn(move |_| contact_phase(particles, world, pairs, config, state, dt));
+            s.spawn(move |_| contact_phase(particles, predicted, world, pairs, config, state, dt));
             loading.loads(&ctx, loads, damped)
         })
     }
@@ -331,6 +332,7 @@ struct PairState<'a> {
 #[allow(clippy::neg_cmp_op_on_partial_ord)] // deliberate: a NaN area must fail the test
 fn contact_phase(
     p: &Particles,
+    predicted: &[Predicted],
     world: PolygonsView<'_>,
     pairs: &[(u32, u32)],
     config: &EngineConfig,
@@ -346,6 +348,13 @@ fn contact_phase(
         .resize_with(chunks, ChunkContacts::default);
     let limit = config.max_overlap_fraction;
     let keep = state.keep;
+    let at = Evaluation {
+        world,
+        state: predicted,
+        inv_mass: &p.inv_mass,
+        params: &params,
+        dt,
+    };
     state
         .chunk_contacts
         .par_iter_mut()
@@ -363,25 +372,19 @@ fn contact_phase(
             let slots = history.iter_mut().zip(before).zip(forces);
             for (k, (&(i, j), ((slot, before), pair_force))) in pairs.iter().zip(slots).enumerate()
             {
-                let (iu, ju) = (i as usize, j as usize);
-                let (va, vb) = (world.get(iu), world.get(ju));
-                let Some(ov) = overlap(va, &p.position[iu], vb, &p.position[ju]) else {
+                let old = if friction { before.as_ref() } else { None };
+                let Some((ov, force, history)) = at.contact(i, j, old) else {
                     *slot = None;
                     *pair_force = None;
                     continue;
                 };
-                let v_i = p.velocity[iu] + spin_cross(p.omega[iu], &ov.branch_a);
-                let v_j = p.velocity[ju] + spin_cross(p.omega[ju], &ov.branch_b);
-                let m_eff = reduced_mass(p.inv_mass[iu], p.inv_mass[ju]);
-                let old = if friction { before.as_ref() } else { None };
-                let (force, history) = contact_force(&ov, &(v_i - v_j), m_eff, &params, old, dt);
                 *slot = Some(history);
                 *pair_force = Some(PairForce {
                     force: force.force,
                     torque_i: force.torque_i,
                     torque_j: force.torque_j,
                 });
-                let smaller = p.mass[iu].min(p.mass[ju]);
+                let smaller = p.mass[i as usize].min(p.mass[j as usize]);
                 out.too_large |= !(ov.area / smaller <= limit);
                 let elastic_normal = 0.5 * force.fn_elastic * force.fn_elastic;
                 out.closed.push(Closed {
@@ -427,4 +430,42 @@ pub(super) fn contact_budget(chunks: &[ChunkContacts]) -> Budget {
         b.sliding_loss += sliding;
     }
     b
+}
+
+/// The state one force evaluation sees: what a pair's contact is a function of.
+struct Evaluation<'a> {
+    world: PolygonsView<'a>,
+    /// Each particle's position and velocities (the predicted state).
+    state: &'a [Predicted],
+    inv_mass: &'a [Real],
+    params: &'a ContactParameters,
+    dt: Real,
+}
+
+impl Evaluation<'_> {
+    /// The contact of the candidate pair (i, j), if the two overlap: its geometry (Sec. II A),
+    /// force (Eq. (4)) and the history after this evaluation, from `old`, the history before
+    /// it. The contact phase and [`Engine::contacts`]' recomputation both call this, which is
+    /// what makes the two agree to the last bit.
+    #[inline(always)]
+    fn contact(
+        &self,
+        i: u32,
+        j: u32,
+        old: Option<&ContactHistory>,
+    ) -> Option<(Overlap, ContactForce, ContactHistory)> {
+        let (iu, ju) = (i as usize, j as usize);
+        let (a, b) = (&self.state[iu], &self.state[ju]);
+        let ov = overlap(
+            self.world.get(iu),
+            &a.position,
+            self.world.get(ju),
+            &b.position,
+        )?;
+        let v_i = a.velocity + spin_cross(a.omega, &ov.branch_a);
+        let v_j = b.velocity + spin_cross(b.omega, &ov.branch_b);
+        let m_eff = reduced_mass(self.inv_mass[iu], self.inv_mass[ju]);
+        let (force, history) = contact_force(&ov, &(v_i - v_j), m_eff, self.params, old, self.dt);
+        Some((ov, force, history))
+    }
 }
