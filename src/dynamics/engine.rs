@@ -92,12 +92,6 @@ struct Predicted {
     omega: Real,
 }
 
-/// What the external loads of one force evaluation put into the ledger beside the contacts.
-struct LoadPowers {
-    /// Their power Σ f·v at the points they act on.
-    external: Real,
-}
-
 /// The energies and powers of one force evaluation, for the ledger.
 #[derive(Clone, Copy, Debug, Default)]
 struct Budget {
@@ -517,7 +511,7 @@ impl Engine {
             time: self.time,
             message,
         })?;
-        let powers = self.timed(Phase::ExternalLoads, Self::load_powers);
+        let external_power = self.timed(Phase::ExternalLoads, Self::load_powers);
         // The contacts' energies are summed (serially: their order is their value) while the
         // pool sums the forces and corrects the state; neither reads what the other writes.
         let chunks = std::mem::take(&mut self.chunk_contacts);
@@ -533,7 +527,7 @@ impl Engine {
             }
         });
         self.chunk_contacts = chunks;
-        budget.external_power = powers.external;
+        budget.external_power = external_power;
         for term in &self.damping_power {
             budget.viscous_power -= term;
         }
@@ -556,7 +550,7 @@ impl Engine {
     /// the contacts) and, into `damping_power`, each boundary damping force's f·v (the
     /// damping −λγ m v of Eq. (4)), both at the predicted state; and the order in which
     /// [`sum_and_correct`](Self::sum_and_correct) adds the loads to the particles.
-    fn load_powers(&mut self) -> LoadPowers {
+    fn load_powers(&mut self) -> Real {
         let params = self.config.contact;
         let p = &self.particles;
         let mut external = 0.0;
@@ -580,7 +574,7 @@ impl Engine {
             .sort_by_key(|&l| loads[l as usize].particle);
         self.damped_by_particle.clone_from(&self.damped);
         self.damped_by_particle.sort_unstable();
-        LoadPowers { external }
+        external
     }
 
     /// The energies of this evaluation into the ledger, and its powers integrated over `dt`.

@@ -94,17 +94,12 @@ impl Engine {
                     joined.extend_from_slice(&chunk.contacts);
                 }
             } else {
-                let chunks = self.chunk_contacts.par_iter().map(|chunk| {
-                    chunk
-                        .closed
-                        .iter()
-                        .map(|c| self.contact_again(c))
-                        .collect::<Vec<_>>()
-                });
-                let chunks: Vec<Vec<Contact>> = chunks.collect();
-                for chunk in chunks {
-                    joined.extend(chunk);
-                }
+                // In pair order: rayon's `par_extend` keeps the order of the chunks.
+                joined.par_extend(
+                    self.chunk_contacts
+                        .par_iter()
+                        .flat_map_iter(|chunk| chunk.closed.iter().map(|c| self.contact_again(c))),
+                );
             }
             joined
         })
