@@ -56,17 +56,33 @@ impl Sink for Bytes<'_> {
         self.0.push(value as u8);
     }
     fn doubles(&mut self, values: &[f64]) {
-        let start = self.0.len();
-        self.0.resize(start + 8 * values.len(), 0);
-        for (out, v) in self.0[start..].chunks_exact_mut(8).zip(values) {
-            out.copy_from_slice(&v.to_le_bytes());
-        }
+        // A packed double is its IEEE bytes, little-endian: on a little-endian machine the
+        // column's memory itself, one copy (no zero fill first).
+        #[cfg(target_endian = "little")]
+        self.0.extend_from_slice(bytemuck::cast_slice(values));
+        #[cfg(not(target_endian = "little"))]
+        self.0.extend(values.iter().flat_map(|v| v.to_le_bytes()));
     }
     fn varints(&mut self, len: usize, values: impl Iterator<Item = u64>) {
-        self.0.reserve(len);
-        for v in values {
-            self.varint(v);
+        // `len` is the values' encoded length: each is written into its place in a slice of
+        // that size, without a capacity check per byte.
+        let start = self.0.len();
+        self.0.resize(start + len, 0);
+        let mut out = &mut self.0[start..];
+        for mut v in values {
+            let mut k = 0;
+            while v >= 0x80 {
+                out[k] = (v as u8) | 0x80;
+                v >>= 7;
+                k += 1;
+            }
+            out[k] = v as u8;
+            out = &mut out[k + 1..];
         }
+        debug_assert!(
+            out.is_empty(),
+            "varints: {len} bytes announced, fewer written"
+        );
     }
 }
 
