@@ -243,6 +243,8 @@ struct Built {
     head: Vec<u8>,
     /// The compressed records.
     data: Vec<u8>,
+    /// The CRC of `data`, computed on the pool's thread.
+    data_crc: crc32fast::Hasher,
     /// The message index records, and where each channel's starts in `indexes`.
     indexes: Vec<u8>,
     index_offsets: BTreeMap<u16, u64>,
@@ -487,7 +489,18 @@ fn build(job: Job, compression: Compression, crcs: bool) -> std::io::Result<Buil
         start = start.min(m.log_time);
         end = end.max(m.log_time);
     }
-    let crc = if crcs { crc32fast::hash(&records) } else { 0 };
+    // The CRC of the records: the chunk's own (with `crcs`) and, uncompressed, also the CRC of
+    // the chunk's data in the data section, which the writer combines instead of reading the
+    // bytes again.
+    let records_crc = (crcs || matches!(compression, Compression::None)).then(|| {
+        let mut hasher = crc32fast::Hasher::new();
+        hasher.update(&records);
+        hasher
+    });
+    let crc = match &records_crc {
+        Some(hasher) if crcs => hasher.clone().finalize(),
+        _ => 0,
+    };
     let uncompressed_size = records.len() as u64;
     let data = match compression {
         Compression::None => std::mem::take(&mut records),
@@ -518,6 +531,14 @@ fn build(job: Job, compression: Compression, crcs: bool) -> std::io::Result<Buil
         compressed_size: data.len() as u64,
     };
     drop(records);
+    let data_crc = match records_crc {
+        Some(hasher) if matches!(compression, Compression::None) => hasher,
+        _ => {
+            let mut hasher = crc32fast::Hasher::new();
+            hasher.update(&data);
+            hasher
+        }
+    };
     let mut indexes = Vec::new();
     let mut index_offsets = BTreeMap::new();
     let mut counts = BTreeMap::new();
@@ -530,6 +551,7 @@ fn build(job: Job, compression: Compression, crcs: bool) -> std::io::Result<Buil
         index: job.index,
         head: mcap_out::chunk_head(&header),
         data,
+        data_crc,
         indexes,
         index_offsets,
         counts,
@@ -551,6 +573,16 @@ impl DataSection {
     fn write(&mut self, bytes: &[u8]) -> std::io::Result<()> {
         self.out.write_all(bytes)?;
         self.crc.update(bytes);
+        self.position += bytes.len() as u64;
+        self.unsynced += bytes.len() as u64;
+        Ok(())
+    }
+
+    /// [`write`](Self::write) of bytes whose CRC is known: combined into the section's, not
+    /// computed again.
+    fn write_hashed(&mut self, bytes: &[u8], crc: &crc32fast::Hasher) -> std::io::Result<()> {
+        self.out.write_all(bytes)?;
+        self.crc.combine(crc);
         self.position += bytes.len() as u64;
         self.unsynced += bytes.len() as u64;
         Ok(())
@@ -606,7 +638,8 @@ fn write_loop(
         while let Some(built) = waiting.remove(&next) {
             let chunk_start = data.position;
             data.write(&built.head).map_err(io_err)?;
-            data.write(&built.data).map_err(io_err)?;
+            data.write_hashed(&built.data, &built.data_crc)
+                .map_err(io_err)?;
             let index_start = data.position;
             data.write(&built.indexes).map_err(io_err)?;
             // Whole chunks reach the operating system one at a time: what a killed run leaves
