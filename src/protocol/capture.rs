@@ -8,7 +8,6 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use crate::contact::law::ContactHistory;
-use crate::dynamics::engine::Contact;
 use crate::dynamics::{
     EnergyLedger, EngineSnapshot, IntegratorKind, IntegratorState, SnapshotMismatch,
     UnknownIntegrator,
@@ -75,33 +74,54 @@ pub fn particles_frame(run: &Run<'_>) -> proto::Particles {
 pub fn contacts_frame(run: &Run<'_>) -> proto::Contacts {
     let e = &run.engine;
     let cs = e.contacts();
-    // One column at a time: each is a tight loop over the contacts with no capacity checks.
-    // Recorded every step, filling sixteen vectors per contact in one loop showed in profiles
-    // (19 ns per contact against 7 ns this way, 10 × 10 sample).
-    fn column<T>(cs: &[Contact], f: impl Fn(&Contact) -> T) -> Vec<T> {
-        cs.iter().map(f).collect()
-    }
-    proto::Contacts {
+    let n = cs.len();
+    let mut m = proto::Contacts {
         step: e.step_count(),
         time: e.time(),
-        i: column(cs, |c| c.i),
-        j: column(cs, |c| c.j),
-        px: column(cs, |c| c.overlap.point.x),
-        py: column(cs, |c| c.overlap.point.y),
-        nx: column(cs, |c| c.overlap.normal.x),
-        ny: column(cs, |c| c.overlap.normal.y),
-        area: column(cs, |c| c.overlap.area),
-        delta: column(cs, |c| c.overlap.delta),
-        xi: column(cs, |c| c.history.xi),
-        r#fn: column(cs, |c| c.force.normal),
-        ft: column(cs, |c| c.force.tangential),
-        c1x: column(cs, |c| c.overlap.c1.x),
-        c1y: column(cs, |c| c.overlap.c1.y),
-        c2x: column(cs, |c| c.overlap.c2.x),
-        c2y: column(cs, |c| c.overlap.c2.y),
-        sliding: column(cs, |c| c.force.sliding),
+        i: Vec::with_capacity(n),
+        j: Vec::with_capacity(n),
+        px: Vec::with_capacity(n),
+        py: Vec::with_capacity(n),
+        nx: Vec::with_capacity(n),
+        ny: Vec::with_capacity(n),
+        area: Vec::with_capacity(n),
+        delta: Vec::with_capacity(n),
+        xi: Vec::with_capacity(n),
+        r#fn: Vec::with_capacity(n),
+        ft: Vec::with_capacity(n),
+        c1x: Vec::with_capacity(n),
+        c1y: Vec::with_capacity(n),
+        c2x: Vec::with_capacity(n),
+        c2y: Vec::with_capacity(n),
+        sliding: Vec::with_capacity(n),
+    };
+    // One column at a time, each a tight loop with no capacity checks (recorded every step,
+    // filling sixteen vectors per contact in one loop cost 19 ns per contact against 7 ns this
+    // way, 10 × 10 sample), over blocks of contacts that stay in the cache between the columns
+    // (2 929 contacts of 32 × 32 are 0.8 MB, more than a core's L2).
+    for b in cs.chunks(CONTACTS_PER_BLOCK) {
+        m.i.extend(b.iter().map(|c| c.i));
+        m.j.extend(b.iter().map(|c| c.j));
+        m.px.extend(b.iter().map(|c| c.overlap.point.x));
+        m.py.extend(b.iter().map(|c| c.overlap.point.y));
+        m.nx.extend(b.iter().map(|c| c.overlap.normal.x));
+        m.ny.extend(b.iter().map(|c| c.overlap.normal.y));
+        m.area.extend(b.iter().map(|c| c.overlap.area));
+        m.delta.extend(b.iter().map(|c| c.overlap.delta));
+        m.xi.extend(b.iter().map(|c| c.history.xi));
+        m.r#fn.extend(b.iter().map(|c| c.force.normal));
+        m.ft.extend(b.iter().map(|c| c.force.tangential));
+        m.c1x.extend(b.iter().map(|c| c.overlap.c1.x));
+        m.c1y.extend(b.iter().map(|c| c.overlap.c1.y));
+        m.c2x.extend(b.iter().map(|c| c.overlap.c2.x));
+        m.c2y.extend(b.iter().map(|c| c.overlap.c2.y));
+        m.sliding.extend(b.iter().map(|c| c.force.sliding));
     }
+    m
 }
+
+/// Contacts per block of [`contacts_frame`]: 256 of 280 B, 70 kB, in L2 beside the columns.
+const CONTACTS_PER_BLOCK: usize = 256;
 
 /// The membrane as it acts now (vertices carried by their particles since the last build).
 pub fn membrane_frame(run: &Run<'_>) -> Option<proto::Membrane> {
