@@ -15,7 +15,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use polypack::geometry::parry_bridge::to_parry;
-use polypack::geometry::{Aabb, Overlap, overlap};
+use polypack::geometry::{Aabb, Overlap, Polygons, overlap};
 use polypack::math::{Isometry, Point};
 use polypack::sample::{Sample, SampleSpec};
 use rand::{Rng, SeedableRng};
@@ -557,7 +557,124 @@ fn bench(c: &mut Criterion) {
     bench_group(c, "near_miss_per_pair", &near_miss);
 }
 
-criterion_group!(benches, bench);
+/// The step bench's dense packing (benches/step.rs): a `side` × `side` tiling compressed by
+/// 0.1 % about its centre, its world vertices in one flat array as the engine holds them, and
+/// its candidate pairs (boxes loosened by half the default skin intersect) in the engine's order,
+/// by first then second particle.
+struct Packing {
+    world: Polygons,
+    centres: Vec<Point>,
+    pairs: Vec<(u32, u32)>,
+}
+
+fn packing(side: u32) -> Packing {
+    let sample = Sample::generate(&SampleSpec {
+        nx: side,
+        ny: side,
+        seed: 1,
+    })
+    .unwrap();
+    let centre = Point::new(f64::from(side) / 2.0, f64::from(side) / 2.0);
+    let (mut vertices, mut offsets, mut centres) = (Vec::new(), vec![0], Vec::new());
+    for (shape, x) in sample.polygons.iter().zip(&sample.positions) {
+        let x = centre + (x - centre) * 0.999;
+        vertices.extend(shape.world_vertices(&Isometry::new(x.coords, 0.0)));
+        offsets.push(vertices.len());
+        centres.push(x);
+    }
+    let world = Polygons::new(vertices, offsets).unwrap();
+    let view = world.view();
+    let boxes: Vec<Aabb> = (0..view.len())
+        .map(|k| Aabb::from_points(view.get(k)).loosened(CANDIDATE_MARGIN))
+        .collect();
+    // Cells are in lattice order, row by row: a cell's neighbours are within a few rows.
+    let reach = 3 * side as usize;
+    let mut pairs = Vec::new();
+    for i in 0..boxes.len() {
+        for j in i + 1..(i + reach).min(boxes.len()) {
+            if boxes[i].intersects(&boxes[j]) {
+                pairs.push((i as u32, j as u32));
+            }
+        }
+    }
+    Packing {
+        world,
+        centres,
+        pairs,
+    }
+}
+
+/// The kernel over `pairs` of the packing `p`, in their order (the sum of δ, so that nothing is
+/// optimised away).
+fn sweep(p: &Packing, pairs: &[(u32, u32)]) -> f64 {
+    let view = p.world.view();
+    let mut acc = 0.0;
+    for &(i, j) in pairs {
+        let (i, j) = (i as usize, j as usize);
+        if let Some(o) = overlap(
+            black_box(view.get(i)),
+            &p.centres[i],
+            black_box(view.get(j)),
+            &p.centres[j],
+        ) {
+            acc += o.delta;
+        }
+    }
+    acc
+}
+
+/// The kernel over every candidate pair of the step bench's packings, in the engine's order and
+/// memory layout: what a step's contact phase asks of it, without the rest of the step.
+///
+/// For 100 × 100 also two subsets of its pairs, those of 100 and of 1 000 consecutive particles
+/// from the middle: both sit in the caches, but only the first is few enough pairs for the
+/// branch predictor to learn them over the repeats. What the first saves against the others
+/// is what the kernel's branches cost on pairs it meets once per step — as at 10⁴ particles,
+/// and unlike the 262 pairs of `overlap_per_pair` or a 10 × 10 sample.
+fn bench_packings(c: &mut Criterion) {
+    let mut group = c.benchmark_group("step_packing");
+    for side in [10u32, 32, 100, 316] {
+        let p = packing(side);
+        let view = p.world.view();
+        let overlapping = p
+            .pairs
+            .iter()
+            .filter(|&&(i, j)| {
+                let (i, j) = (i as usize, j as usize);
+                overlap(view.get(i), &p.centres[i], view.get(j), &p.centres[j]).is_some()
+            })
+            .count();
+        eprintln!(
+            "step_packing/{side}x{side}: {} particles, {} candidate pairs, {overlapping} overlapping",
+            view.len(),
+            p.pairs.len()
+        );
+        group.throughput(criterion::Throughput::Elements(p.pairs.len() as u64));
+        group.sample_size(if side >= 100 { 10 } else { 50 });
+        group.bench_function(format!("{side}x{side}"), |bencher| {
+            bencher.iter(|| sweep(&p, &p.pairs))
+        });
+        if side == 100 {
+            let middle = side * side / 2;
+            for count in [100, 1000] {
+                let subset: Vec<(u32, u32)> = p
+                    .pairs
+                    .iter()
+                    .copied()
+                    .filter(|&(i, _)| (middle..middle + count).contains(&i))
+                    .collect();
+                group.throughput(criterion::Throughput::Elements(subset.len() as u64));
+                group.sample_size(50);
+                group.bench_function(format!("{side}x{side}_{count}_particles"), |bencher| {
+                    bencher.iter(|| sweep(&p, &subset))
+                });
+            }
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, bench_packings);
 criterion_main!(benches);
 
 /// The kernel against the reference, bit for bit, on pairs chosen to hit the degenerate cases.
