@@ -492,11 +492,7 @@ fn build(job: Job, compression: Compression, crcs: bool) -> std::io::Result<Buil
     // The CRC of the records: the chunk's own (with `crcs`) and, uncompressed, also the CRC of
     // the chunk's data in the data section, which the writer combines instead of reading the
     // bytes again.
-    let records_crc = (crcs || matches!(compression, Compression::None)).then(|| {
-        let mut hasher = crc32fast::Hasher::new();
-        hasher.update(&records);
-        hasher
-    });
+    let records_crc = (crcs || matches!(compression, Compression::None)).then(|| crc_of(&records));
     let crc = match &records_crc {
         Some(hasher) if crcs => hasher.clone().finalize(),
         _ => 0,
@@ -533,11 +529,7 @@ fn build(job: Job, compression: Compression, crcs: bool) -> std::io::Result<Buil
     drop(records);
     let data_crc = match records_crc {
         Some(hasher) if matches!(compression, Compression::None) => hasher,
-        _ => {
-            let mut hasher = crc32fast::Hasher::new();
-            hasher.update(&data);
-            hasher
-        }
+        _ => crc_of(&data),
     };
     let mut indexes = Vec::new();
     let mut index_offsets = BTreeMap::new();
@@ -558,6 +550,13 @@ fn build(job: Job, compression: Compression, crcs: bool) -> std::io::Result<Buil
         header,
         released: job.bytes,
     })
+}
+
+/// The running CRC-32 of `bytes` (its length included, so that it can be combined).
+fn crc_of(bytes: &[u8]) -> crc32fast::Hasher {
+    let mut hasher = crc32fast::Hasher::new();
+    hasher.update(bytes);
+    hasher
 }
 
 /// Counts what goes into the data section (its length and CRC) on its way to the file.
