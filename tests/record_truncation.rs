@@ -191,6 +191,52 @@ fn every_complete_chunk_survives_a_cut_at_any_byte() {
     }
 }
 
+/// A writer past the page cache leaves its last block padded with zeros until the next chunk
+/// (record::sink), so a killed run's file can end with complete chunks and then zeros: that is a
+/// truncation (every chunk before the zeros read, no damage), and the mcap crate's stream reader
+/// reads the same messages. Zeros followed by anything else stay damage.
+#[test]
+fn a_tail_of_zeros_is_a_truncation_not_damage() {
+    let f = fixture();
+    for (k, pad) in [(3, 1), (5, 9), (7, 18), (10, 4095), (12, 100_000)] {
+        let cut = f.chunks[k].0 as usize;
+        let mut bytes = f.bytes[..cut].to_vec();
+        bytes.resize(cut + pad, 0);
+        let path = f.write("zeros.mcap", &bytes);
+        let rec = Recording::open(&path).expect("open");
+        let t = rec
+            .truncation()
+            .unwrap_or_else(|| panic!("{pad} zeros after chunk {k}: no truncation"));
+        assert_eq!(
+            (t.valid_bytes, t.total_bytes),
+            (cut as u64, (cut + pad) as u64),
+            "{pad} zeros after chunk {k}"
+        );
+        let read: Vec<FrameAt> = rec
+            .frames(&topics())
+            .collect::<Result<_, _>>()
+            .unwrap_or_else(|e| panic!("{pad} zeros after chunk {k}: {e}"));
+        assert_eq!(read.len(), f.complete_before(cut as u64));
+        assert!(read[..] == f.frames[..read.len()]);
+        let scan = rec.scan().expect("scan");
+        assert!(scan.damage.is_empty(), "{:?}", scan.damage);
+        let mcap_read = mcap::MessageStream::new(&bytes)
+            .expect("an MCAP file")
+            .take_while(Result::is_ok)
+            .count();
+        assert_eq!(mcap_read, read.len(), "the mcap crate's stream reader");
+    }
+    // Zeros, then bytes that are not: the framing is broken there.
+    let cut = f.chunks[4].0 as usize;
+    let mut bytes = f.bytes[..cut].to_vec();
+    bytes.resize(cut + 4096, 0);
+    bytes.push(1);
+    let path = f.write("zeros-then-one.mcap", &bytes);
+    let scan = Recording::open(&path).expect("open").scan().expect("scan");
+    assert_eq!(scan.damage.len(), 1, "{:?}", scan.damage);
+    assert_eq!(scan.damage[0].offset, cut as u64);
+}
+
 #[test]
 fn a_flipped_byte_in_a_chunk_names_the_chunk_offset() {
     let f = fixture();

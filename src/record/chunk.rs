@@ -126,6 +126,20 @@ impl RecordReader {
         Ok(())
     }
 
+    /// Whether every byte from `offset` to the end is zero (read up to the first that is not).
+    fn zeros_to_end(&mut self, offset: u64) -> Result<bool, RecordError> {
+        self.seek(offset)?;
+        let mut block = [0u8; 4096];
+        while self.pos < self.len {
+            let n = (self.len - self.pos).min(block.len() as u64) as usize;
+            self.read_exact(&mut block[..n])?;
+            if block[..n].iter().any(|&b| b != 0) {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
     /// The next record's head. Skips whatever of the current record was not read.
     pub fn next_head(&mut self) -> Result<Step, RecordError> {
         let offset = self.next;
@@ -142,6 +156,13 @@ impl RecordReader {
         let len = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
         // A chunk the writer had not finished still has its placeholder length, !0.
         if len > self.len - offset - HEAD_LEN {
+            return Ok(Step::Incomplete { offset });
+        }
+        if opcode == 0 && self.zeros_to_end(offset)? {
+            // Space the writer had not filled yet: a recorder writing past the page cache pads
+            // the file's last block with zeros until its next chunk (record::sink), and a file
+            // system that lost power can leave zeros at a file's end too. A truncation, not
+            // damage.
             return Ok(Step::Incomplete { offset });
         }
         if opcode == 0 || (op::DATA_END < opcode && opcode < 0x80) {
