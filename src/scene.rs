@@ -87,6 +87,7 @@
 //! buffer_mib = 256            # what the recorder may hold in memory, MiB (≥ 4 chunks, ≤ 65536)
 //! drop_when_behind = []       # topics dropped, not waited for, when the disk is behind:
 //!                             # "particles", "contacts", "membrane", "state" (default: none)
+//! direct_io = true            # past the page cache where the file system allows (Linux)
 //! ```
 //!
 //! Stage kinds and the stress keys they require (MPa, compression positive, axis 1 vertical):

@@ -1012,15 +1012,19 @@ fn recording_compression_chunks_buffer_and_drops_are_parsed_and_checked() {
     assert_eq!(default.compression, Compression::DEFAULT);
     assert_eq!((default.chunk_kib, default.buffer_mib), (1024, 256));
     assert!(default.drop_when_behind.is_empty(), "lossless by default");
+    assert!(default.direct_io, "past the page cache by default");
 
     let ok = parse(
         "[recording]\ncompression = \"zstd -3\"\nchunk_kib = 256\nbuffer_mib = 1\n\
-         drop_when_behind = [\"contacts\", \"/particles\", \"contacts\"]\n[[stages]]\nkind = \"relax\"\n",
+         drop_when_behind = [\"contacts\", \"/particles\", \"contacts\"]\ndirect_io = false\n\
+         [[stages]]\nkind = \"relax\"\n",
     )
     .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(ok.recording.compression, Compression::Zstd { level: -3 });
     assert_eq!((ok.recording.chunk_kib, ok.recording.buffer_mib), (256, 1));
     assert_eq!(ok.recording.drop_when_behind, ["contacts", "particles"]);
+    assert!(!ok.recording.direct_io);
+    assert!(!polypack::protocol::capture::writer_options(&ok.recording).direct_io);
     // The resolved configuration keeps every recording key and reads back the same.
     let again = parse(&ok.resolved_toml()).expect("the resolved scene");
     assert_eq!(again.recording, ok.recording);
@@ -1099,4 +1103,8 @@ fn recording_compression_chunks_buffer_and_drops_are_parsed_and_checked() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("drop_when_behind"), "{err}");
+    let err = parse("[recording]\ndirect_io = \"yes\"\n[[stages]]\nkind = \"relax\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("direct_io") && err.contains("bool"), "{err}");
 }

@@ -202,10 +202,15 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     if let Some((path, stats)) = &done.recording {
         if !quiet {
             eprintln!(
-                "recording {}: {} messages, {:.1} MB",
+                "recording {}: {} messages, {:.1} MB{}",
                 path.display(),
                 stats.messages,
-                stats.file_bytes as f64 / 1e6
+                stats.file_bytes as f64 / 1e6,
+                if stats.direct_io {
+                    ", written past the page cache"
+                } else {
+                    ""
+                }
             );
         }
         // Worth saying even when quiet: the recording cost the run time, or frames.

@@ -511,6 +511,7 @@ pub fn writer_options(policy: &Policy) -> WriterOptions {
             .iter()
             .map(|t| format!("/{t}"))
             .collect(),
+        direct_io: policy.direct_io,
         ..WriterOptions::default()
     }
 }

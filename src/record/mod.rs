@@ -21,6 +21,7 @@ mod mcap_out;
 mod packed;
 mod pipeline;
 mod reader;
+mod sink;
 pub mod synthetic;
 mod writer;
 

@@ -20,7 +20,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, Sender};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
@@ -31,6 +31,7 @@ use mcap::records::{self, MessageHeader};
 
 use super::frame::Frame;
 use super::mcap_out::{self, MESSAGE_OVERHEAD, SummaryParts};
+use super::sink::Sink;
 use super::writer::{Compression, TopicStats};
 use super::{RecordError, file_descriptor_set};
 
@@ -222,6 +223,7 @@ pub(crate) struct Settings {
     pub compression: Compression,
     pub chunk_crcs: bool,
     pub sync_interval: Option<u64>,
+    pub direct_io: bool,
     pub throttle: Option<Duration>,
 }
 
@@ -277,6 +279,8 @@ pub(crate) struct Written {
     pub chunks: u32,
     /// Time spent in `fdatasync` during the run and at its end.
     pub sync: Duration,
+    /// Whether the data section went past the page cache.
+    pub direct_io: bool,
 }
 
 /// The start of the file as written before the threads start: its length, the running CRC of
@@ -561,7 +565,7 @@ fn crc_of(bytes: &[u8]) -> crc32fast::Hasher {
 
 /// Counts what goes into the data section (its length and CRC) on its way to the file.
 struct DataSection {
-    out: BufWriter<File>,
+    out: Sink,
     position: u64,
     crc: crc32fast::Hasher,
     unsynced: u64,
@@ -588,9 +592,8 @@ impl DataSection {
     }
 
     fn sync(&mut self) -> std::io::Result<()> {
-        self.out.flush()?;
         let started = Instant::now();
-        self.out.get_ref().sync_data()?;
+        self.out.sync()?;
         self.sync += started.elapsed();
         self.unsynced = 0;
         Ok(())
@@ -609,7 +612,7 @@ fn write_loop(
         error,
     };
     let mut data = DataSection {
-        out: BufWriter::with_capacity(1 << 16, start.file),
+        out: Sink::open(start.file, start.position, settings.direct_io).map_err(io_err)?,
         position: start.position,
         crc: start.crc,
         unsynced: 0,
@@ -643,7 +646,7 @@ fn write_loop(
             data.write(&built.indexes).map_err(io_err)?;
             // Whole chunks reach the operating system one at a time: what a killed run leaves
             // on disk ends with complete chunks.
-            data.out.flush().map_err(io_err)?;
+            data.out.end_chunk().map_err(io_err)?;
             let h = &built.header;
             chunk_indexes.push(records::ChunkIndex {
                 message_start_time: h.message_start_time,
@@ -708,10 +711,13 @@ fn write_loop(
     let crc = data.crc.clone().finalize();
     let tail = mcap_out::tail(&parts, data.position, crc);
     data.out.write_all(&tail).map_err(io_err)?;
-    data.sync().map_err(io_err)?;
+    let started = Instant::now();
+    data.out.finish().map_err(io_err)?;
+    data.sync += started.elapsed();
     Ok(Written {
         chunks: parts.chunk_indexes.len() as u32,
         topics: topics.into_iter().collect(),
         sync: data.sync,
+        direct_io: data.out.is_direct(),
     })
 }

@@ -2,7 +2,6 @@
 //! threads of [`super::pipeline`] build, compress and write the chunks.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -181,6 +180,9 @@ pub struct WriterOptions {
     /// Bytes written between two `fdatasync`s, so that the disk works while the engine does and
     /// the end of the run does not wait for all of it; `None`: only at the end.
     pub sync_interval: Option<u64>,
+    /// Write the file past the page cache (direct I/O) where the file system allows it, or
+    /// through it (`record::sink`; docs/recording.md, "Past the page cache").
+    pub direct_io: bool,
     /// Sleep this long after writing each chunk: a disk slower than the engine, on purpose
     /// (tests and benchmarks of the behaviour when the recording is behind).
     pub throttle: Option<Duration>,
@@ -202,6 +204,7 @@ impl Default for WriterOptions {
             chunk_crcs: true,
             drop_when_behind: Vec::new(),
             sync_interval: Some(64 << 20),
+            direct_io: true,
             throttle: None,
         }
     }
@@ -240,6 +243,9 @@ pub struct RecordingStats {
     pub peak_buffered: u64,
     /// Time the writer spent in `fdatasync`.
     pub sync: Duration,
+    /// Whether the file was written past the page cache ([`WriterOptions::direct_io`] and a file
+    /// system that allows it).
+    pub direct_io: bool,
     /// Wall time from [`Recorder::create`] to the end of [`Recorder::finish`].
     pub elapsed: Duration,
 }
@@ -304,7 +310,15 @@ impl Recorder {
             path: path.clone(),
             error,
         };
-        let mut file = File::create(&path).map_err(create_err)?;
+        // Read as well as written: the writer reads back the file's last partial block before it
+        // goes on past the page cache (record::sink).
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&path)
+            .map_err(create_err)?;
 
         let mut bytes = mcap::MAGIC.to_vec();
         mcap_out::record(
@@ -383,6 +397,7 @@ impl Recorder {
             compression: options.compression,
             chunk_crcs: options.chunk_crcs,
             sync_interval: options.sync_interval,
+            direct_io: options.direct_io,
             throttle: options.throttle,
         };
         let threads =
@@ -671,6 +686,7 @@ impl Recorder {
             buffer_bytes: self.shared.capacity(),
             peak_buffered: self.shared.peak(),
             sync: written.sync,
+            direct_io: written.direct_io,
             elapsed: self.started.elapsed(),
         })
     }

@@ -460,6 +460,8 @@ pub(super) struct RawRecording {
     pub(super) buffer_mib: Option<i64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub(super) drop_when_behind: Option<Vec<String>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) direct_io: Option<bool>,
 }
 
 #[derive(Debug, Default, Deserialize, Serialize)]
@@ -500,6 +502,7 @@ impl Scene {
                 chunk_kib: Some(i64::from(recording.chunk_kib)),
                 buffer_mib: Some(i64::from(recording.buffer_mib)),
                 drop_when_behind: Some(recording.drop_when_behind.clone()),
+                direct_io: Some(recording.direct_io),
             },
             probe: self.probe.as_ref().map(RawProbe::from),
             failure: self.failure.as_ref().map(|f| RawFailure {

@@ -252,6 +252,9 @@ pub struct Recording {
     /// Topics (of [`Recording::DROPPABLE`], without the slash) whose frames are dropped, and
     /// recorded as gaps, rather than waited for when the recording is behind. Empty: lossless.
     pub drop_when_behind: Vec<String>,
+    /// Write the file past the page cache where the file system allows it (Linux direct I/O;
+    /// docs/recording.md, "Past the page cache"); `false`: through it.
+    pub direct_io: bool,
 }
 
 impl Recording {
@@ -277,6 +280,7 @@ impl Default for Recording {
             chunk_kib: 1024,
             buffer_mib: 256,
             drop_when_behind: Vec::new(),
+            direct_io: true,
         }
     }
 }

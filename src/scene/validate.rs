@@ -524,6 +524,7 @@ fn validate_recording(check: &mut Checker, raw: &RawRecording) -> Recording {
         chunk_kib,
         buffer_mib,
         drop_when_behind,
+        direct_io: raw.direct_io.unwrap_or(d.direct_io),
         particles: policy(check, "particles", &raw.particles, d.particles),
         contacts: policy(check, "contacts", &raw.contacts, d.contacts),
         membrane: policy(check, "membrane", &raw.membrane, d.membrane),
