@@ -1,10 +1,12 @@
 //! What recording costs a whole run: wall time of `polypack run` with the recording off, with
 //! the default policy, and with every topic every step, on the bundled scene (10 × 10, 51 401
 //! steps) and on a 32 × 32 sample (two 0.1 t0 ramps, 5001 steps), with 1 and 2 threads
-//! (`RAYON_NUM_THREADS`); then every step with each chunk compression on the bundled scene.
-//! Each line: wall time (least and median of the repeats), CPU time (user + system, median),
-//! peak resident memory (largest), file size and MB per t0 of simulated time. The numbers in
-//! docs/recording.md come from here.
+//! (`RAYON_NUM_THREADS`), and every step through the page cache (`direct_io = false`) with 2
+//! threads; then every step with each chunk compression on the bundled scene. Each line: wall
+//! time (least and median of the repeats), CPU time (user + system, median), the machine's CPU
+//! time over the run (Linux, `/proc/stat`: it counts the kernel's write-back threads, and any
+//! other job), peak resident memory (largest), file size and MB per t0 of simulated time. The
+//! numbers in docs/recording.md come from here.
 //!
 //! `cargo bench --bench recording` (about 10 minutes on 2 idle cores). Environment:
 //! `POLYPACK_BENCH_REPEAT` (runs per line, default 1), `POLYPACK_BENCH_DIR` (where the
@@ -66,6 +68,8 @@ struct Line {
 struct Measured {
     wall: f64,
     cpu: Option<f64>,
+    /// Busy CPU seconds of the whole machine during the run.
+    machine_cpu: Option<f64>,
     /// Peak resident memory, MiB.
     rss: Option<f64>,
     file_bytes: u64,
@@ -94,9 +98,13 @@ fn run(line: &Line, dir: &Path) -> Measured {
     if line.record {
         command.arg("--out").arg(&out);
     }
+    let busy_before = machine_busy();
     let started = Instant::now();
     let output = command.output().expect("polypack runs");
     let wall = started.elapsed().as_secs_f64();
+    // What the kernel still writes back after the run counts too: `sync` waits for it.
+    let _ = Command::new("sync").status();
+    let machine_cpu = busy_before.zip(machine_busy()).map(|(a, b)| b - a);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{}: {stderr}", line.label);
     let (cpu, rss) = stderr
@@ -119,6 +127,7 @@ fn run(line: &Line, dir: &Path) -> Measured {
     let mut measured = Measured {
         wall,
         cpu,
+        machine_cpu,
         rss,
         file_bytes: 0,
         sim_time: 0.0,
@@ -136,6 +145,26 @@ fn run(line: &Line, dir: &Path) -> Measured {
         eprintln!("{}: no summary line", line.label);
     }
     measured
+}
+
+/// Busy CPU seconds of the machine since boot (user, nice, system, irq and softirq of the
+/// `cpu` line of `/proc/stat`, in the kernel's 100 Hz ticks).
+fn machine_busy() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let ticks: Vec<f64> = stat
+        .lines()
+        .next()?
+        .split_whitespace()
+        .skip(1)
+        .map(|x| x.parse().ok())
+        .collect::<Option<_>>()?;
+    Some(
+        [0, 1, 2, 5, 6]
+            .iter()
+            .map(|&i| ticks.get(i).copied().unwrap_or(0.0))
+            .sum::<f64>()
+            / 100.0,
+    )
 }
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -201,6 +230,13 @@ fn main() {
                 record: true,
             });
         }
+        lines.push(Line {
+            binary: polypack.clone(),
+            label: format!("{name}, 2 thread(s), every step, through the page cache"),
+            scene: format!("{scene}\n[recording]\n{EVERY_STEP}direct_io = false\n"),
+            threads: "2",
+            record: true,
+        });
     }
     for compression in [
         "none", "lz4", "zstd -5", "zstd -1", "zstd 1", "zstd 3", "zstd 9", "zstd 19",
@@ -249,9 +285,9 @@ fn main() {
         }
     }
     println!(
-        "| run | wall s, min | wall s, median | CPU s, median | peak memory MiB | file MB | MB per t0 |"
+        "| run | wall s, min | wall s, median | CPU s, median | machine CPU s, median | peak memory MiB | file MB | MB per t0 |"
     );
-    println!("|---|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|");
     for (line, runs) in lines.iter().zip(&runs) {
         let walls: Vec<f64> = runs.iter().map(|m| m.wall).collect();
         let min = walls.iter().copied().fold(f64::INFINITY, f64::min);
@@ -259,6 +295,11 @@ fn main() {
         let cpu = runs
             .iter()
             .map(|m| m.cpu)
+            .collect::<Option<Vec<f64>>>()
+            .map(median);
+        let machine_cpu = runs
+            .iter()
+            .map(|m| m.machine_cpu)
             .collect::<Option<Vec<f64>>>()
             .map(median);
         let rss = runs
@@ -269,9 +310,10 @@ fn main() {
         let last = runs.last().expect("one run at least");
         let mb = last.file_bytes as f64 / 1e6;
         println!(
-            "| {} | {min:.2} | {wall:.2} | {} | {} | {} | {} |",
+            "| {} | {min:.2} | {wall:.2} | {} | {} | {} | {} | {} |",
             line.label,
             cpu.map_or("?".to_owned(), |c| format!("{c:.2}")),
+            machine_cpu.map_or("?".to_owned(), |c| format!("{c:.2}")),
             rss.map_or("?".to_owned(), |r| format!("{r:.0}")),
             if line.record {
                 format!("{mb:.1}")
