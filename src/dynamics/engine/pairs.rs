@@ -262,11 +262,13 @@ impl Engine {
         };
         if pairs.len() < SHARED_FROM_PAIRS || rayon::current_num_threads() == 1 {
             // Too few pairs to share: waking a second thread would cost more than it saves.
-            contact_phase(particles, predicted, world, pairs, config, state, dt);
+            contact_phase(particles, predicted, world, pairs, config, state, dt, false);
             return loading.loads(&ctx, loads, damped);
         }
         rayon::in_place_scope(|s| {
-            s.spawn(move |_| contact_phase(particles, predicted, world, pairs, config, state, dt));
+            s.spawn(move |_| {
+                contact_phase(particles, predicted, world, pairs, config, state, dt, true);
+            });
             loading.loads(&ctx, loads, damped)
         })
     }
@@ -321,10 +323,13 @@ struct PairState<'a> {
     keep: bool,
 }
 
-/// The overlaps and contact forces of every candidate pair, in parallel over fixed chunks of
-/// the pair list; each pair reads and updates its own history slot, and the chunks' contacts
-/// are kept in pair order, so the result does not depend on the thread count.
+/// The overlaps and contact forces of every candidate pair over fixed chunks of the pair list,
+/// in parallel if `shared` (else on this thread: a parallel loop of two chunks would wake a
+/// second thread, which then spins for work on a core the recorder could use); each pair reads
+/// and updates its own history slot, and the chunks' contacts are kept in pair order, so the
+/// result does not depend on the thread count.
 #[allow(clippy::neg_cmp_op_on_partial_ord)] // deliberate: a NaN area must fail the test
+#[allow(clippy::too_many_arguments)]
 fn contact_phase(
     p: &Particles,
     predicted: &[Predicted],
@@ -333,6 +338,7 @@ fn contact_phase(
     config: &EngineConfig,
     state: PairState<'_>,
     dt: Real,
+    shared: bool,
 ) {
     let params = config.contact;
     let friction = params.has_friction();
@@ -350,62 +356,87 @@ fn contact_phase(
         params: &params,
         dt,
     };
-    state
-        .chunk_contacts
-        .par_iter_mut()
-        .enumerate()
-        .zip(pairs.par_chunks(CONTACT_CHUNK))
-        .zip(state.history.par_chunks_mut(CONTACT_CHUNK))
-        .zip(state.history_before.par_chunks(CONTACT_CHUNK))
-        .zip(state.pair_force.par_chunks_mut(CONTACT_CHUNK))
-        .with_max_len(1)
-        .for_each(|(((((chunk, out), pairs), history), before), forces)| {
-            out.closed.clear();
-            out.contacts.clear();
-            out.too_large = false;
-            let first = chunk * CONTACT_CHUNK;
-            let slots = history.iter_mut().zip(before).zip(forces);
-            for (k, (&(i, j), ((slot, before), pair_force))) in pairs.iter().zip(slots).enumerate()
-            {
-                let old = if friction { before.as_ref() } else { None };
-                let Some((ov, force, history)) = at.contact(i, j, old) else {
-                    *slot = None;
-                    *pair_force = None;
-                    continue;
-                };
-                *slot = Some(history);
-                *pair_force = Some(PairForce {
-                    force: force.force,
-                    torque_i: force.torque_i,
-                    torque_j: force.torque_j,
-                });
-                let smaller = p.mass[i as usize].min(p.mass[j as usize]);
-                out.too_large |= !(ov.area / smaller <= limit);
-                let elastic_normal = 0.5 * force.fn_elastic * force.fn_elastic;
-                out.closed.push(Closed {
+    let evaluate = |(((((chunk, out), pairs), history), before), forces): ChunkWork<'_>| {
+        out.closed.clear();
+        out.contacts.clear();
+        out.too_large = false;
+        let first = chunk * CONTACT_CHUNK;
+        let slots = history.iter_mut().zip(before).zip(forces);
+        for (k, (&(i, j), ((slot, before), pair_force))) in pairs.iter().zip(slots).enumerate() {
+            let old = if friction { before.as_ref() } else { None };
+            let Some((ov, force, history)) = at.contact(i, j, old) else {
+                *slot = None;
+                *pair_force = None;
+                continue;
+            };
+            *slot = Some(history);
+            *pair_force = Some(PairForce {
+                force: force.force,
+                torque_i: force.torque_i,
+                torque_j: force.torque_j,
+            });
+            let smaller = p.mass[i as usize].min(p.mass[j as usize]);
+            out.too_large |= !(ov.area / smaller <= limit);
+            let elastic_normal = 0.5 * force.fn_elastic * force.fn_elastic;
+            out.closed.push(Closed {
+                i,
+                j,
+                pair: (first + k) as u32,
+                energy: [
+                    elastic_normal,
+                    force.elastic_energy - 0.5 * force.fn_elastic * force.fn_elastic,
+                    force.viscous_power,
+                    force.elastic_power,
+                    force.sliding_loss,
+                ],
+            });
+            if keep {
+                out.contacts.push(Contact {
                     i,
                     j,
-                    pair: (first + k) as u32,
-                    energy: [
-                        elastic_normal,
-                        force.elastic_energy - 0.5 * force.fn_elastic * force.fn_elastic,
-                        force.viscous_power,
-                        force.elastic_power,
-                        force.sliding_loss,
-                    ],
+                    overlap: ov,
+                    force,
+                    history,
                 });
-                if keep {
-                    out.contacts.push(Contact {
-                        i,
-                        j,
-                        overlap: ov,
-                        force,
-                        history,
-                    });
-                }
             }
-        });
+        }
+    };
+    if shared {
+        state
+            .chunk_contacts
+            .par_iter_mut()
+            .enumerate()
+            .zip(pairs.par_chunks(CONTACT_CHUNK))
+            .zip(state.history.par_chunks_mut(CONTACT_CHUNK))
+            .zip(state.history_before.par_chunks(CONTACT_CHUNK))
+            .zip(state.pair_force.par_chunks_mut(CONTACT_CHUNK))
+            .with_max_len(1)
+            .for_each(evaluate);
+    } else {
+        state
+            .chunk_contacts
+            .iter_mut()
+            .enumerate()
+            .zip(pairs.chunks(CONTACT_CHUNK))
+            .zip(state.history.chunks_mut(CONTACT_CHUNK))
+            .zip(state.history_before.chunks(CONTACT_CHUNK))
+            .zip(state.pair_force.chunks_mut(CONTACT_CHUNK))
+            .for_each(evaluate);
+    }
 }
+
+/// One chunk of the contact phase: its index, its contacts (written), its pairs, their
+/// histories after and before, their forces (written).
+type ChunkWork<'a> = (
+    (
+        (
+            ((usize, &'a mut ChunkContacts), &'a [(u32, u32)]),
+            &'a mut [Option<ContactHistory>],
+        ),
+        &'a [Option<ContactHistory>],
+    ),
+    &'a mut [Option<PairForce>],
+);
 
 /// The contacts' elastic energies and powers (Eq. (4)), summed in pair order (the chunks' order).
 pub(super) fn contact_budget(chunks: &[ChunkContacts]) -> Budget {
