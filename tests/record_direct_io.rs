@@ -62,9 +62,12 @@ fn takes_direct_writes(dir: &std::path::Path) -> bool {
     // SAFETY: fstatfs fills the zeroed plain C struct it is given from a descriptor `file`
     // keeps open.
     let mut stat: libc::statfs = unsafe { std::mem::zeroed() };
+    // SAFETY: as above.
     assert_eq!(unsafe { libc::fstatfs(file.as_raw_fd(), &mut stat) }, 0);
-    let kind = stat.f_type as i64;
-    kind != libc::TMPFS_MAGIC as i64 && kind != 0x858458f6
+    // `f_type`'s type differs between libc's targets.
+    #[allow(clippy::unnecessary_cast)]
+    let (kind, tmpfs) = (stat.f_type as i64, libc::TMPFS_MAGIC as i64);
+    kind != tmpfs && kind != 0x858458f6
 }
 
 #[cfg(not(target_os = "linux"))]
@@ -94,8 +97,11 @@ fn past_the_page_cache_the_file_is_the_same_to_the_byte() {
         assert!(direct == buffered, "{compression:?}: the same bytes");
         // And it reads back whole.
         let recording = Recording::open(dir.path().join("direct-true.mcap")).expect("open");
-        let frames = recording.frames(&[topic::PARTICLES]);
-        let read = frames.map(|f| f.expect("a frame")).count();
+        let mut read = 0;
+        for frame in recording.frames(&[topic::PARTICLES]) {
+            frame.expect("a frame");
+            read += 1;
+        }
         assert_eq!(read, logged, "particle frames read back");
     }
 }

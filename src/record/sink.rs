@@ -239,12 +239,16 @@ mod direct {
         // SAFETY: fstatfs writes into the `statfs` it is given and reads the descriptor, which
         // `file` keeps open; a zeroed `statfs` is a valid value of that plain C struct.
         let mut stat: libc::statfs = unsafe { std::mem::zeroed() };
+        // SAFETY: as above.
         if unsafe { libc::fstatfs(file.as_raw_fd(), &mut stat) } != 0 {
             return false;
         }
         const RAMFS_MAGIC: i64 = 0x858458f6;
+        #[allow(clippy::unnecessary_cast)] // `f_type`'s type differs between libc's targets
         let kind = stat.f_type as i64;
-        kind != libc::TMPFS_MAGIC as i64 && kind != RAMFS_MAGIC
+        #[allow(clippy::unnecessary_cast)] // as above
+        let tmpfs = libc::TMPFS_MAGIC as i64;
+        kind != tmpfs && kind != RAMFS_MAGIC
     }
 
     pub fn enable(file: &File) -> io::Result<()> {
