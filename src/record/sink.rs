@@ -118,37 +118,36 @@ pub(crate) struct Direct {
 }
 
 impl Direct {
-    /// Reads the partial block at the end of `file` (written through the page cache) into the
-    /// staging buffer and switches the file to direct I/O; or a buffered sink, where that
-    /// cannot be done.
+    /// Stages the partial block at the end of `file` and switches the file to direct I/O; or a
+    /// buffered sink, where that cannot be done.
     fn resume(file: File, position: u64) -> io::Result<Sink> {
-        if !direct::worthwhile(&file) || direct::enable(&file).is_err() {
+        if !direct::worthwhile(&file) {
             return Ok(Sink::buffered(file));
         }
-        let mut out = Direct::staging(file, position, false);
-        if out.filled > 0 {
-            // A direct read would need a whole aligned block of memory and file: read the
-            // partial block through the page cache, where the header just went.
-            direct::disable(&out.file)?;
-            let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut out.staging);
-            read_exact_at(&out.file, &mut bytes[..out.filled], out.base)?;
-            direct::enable(&out.file)?;
+        let out = Direct::staging(file, position, false)?;
+        if direct::enable(&out.file).is_err() {
+            return Ok(Sink::buffered(out.file));
         }
         Ok(Sink::Direct(out))
     }
 
-    /// The staging state for a file of length `position`, its partial last block not read yet.
-    /// `fell_back`: the descriptor goes through the page cache.
-    fn staging(file: File, position: u64, fell_back: bool) -> Direct {
+    /// The staging state for a file of length `position`, its partial last block read back
+    /// through the page cache, where it was just written (a direct read would need a whole
+    /// aligned block). `fell_back`: the descriptor goes through the page cache.
+    fn staging(file: File, position: u64, fell_back: bool) -> io::Result<Direct> {
         let base = position - position % BLOCK as u64;
-        Direct {
+        let mut out = Direct {
             file,
             staging: vec![Block([0; BLOCK]); STAGING_BLOCKS],
             base,
             filled: (position - base) as usize,
             dirty: false,
             fell_back,
-        }
+        };
+        let filled = out.filled;
+        let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut out.staging);
+        read_exact_at(&out.file, &mut bytes[..filled], base)?;
+        Ok(out)
     }
 
     fn bytes_mut(&mut self) -> &mut [u8] {
@@ -375,10 +374,7 @@ mod tests {
         for start in [0, 1, 100, BLOCK - 1, BLOCK, BLOCK + 1, 3 * BLOCK + 17] {
             // The staging and its padding, whatever the file system.
             write_and_check(start, |file, position| {
-                let mut out = Direct::staging(file, position, true);
-                let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut out.staging);
-                read_exact_at(&out.file, &mut bytes[..out.filled], out.base).expect("read");
-                Sink::Direct(out)
+                Sink::Direct(Direct::staging(file, position, true).expect("staged"))
             });
             // Through the page cache, and past it where the temporary directory allows.
             assert!(!write_and_check(start, |file, position| {
