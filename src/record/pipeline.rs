@@ -655,6 +655,14 @@ impl DataSection {
         self.unsynced = 0;
         Ok(())
     }
+
+    /// The last bytes are written: the file cut to its length and synced.
+    fn finish(&mut self) -> std::io::Result<()> {
+        let started = Instant::now();
+        self.out.finish()?;
+        self.sync += started.elapsed();
+        Ok(())
+    }
 }
 
 /// The writer: chunks in order, then the summary.
@@ -769,9 +777,7 @@ fn write_loop(
     let crc = data.crc.clone().finalize();
     let tail = mcap_out::tail(&parts, data.position, crc);
     data.out.write_all(&tail).map_err(io_err)?;
-    let started = Instant::now();
-    data.out.finish().map_err(io_err)?;
-    data.sync += started.elapsed();
+    data.finish().map_err(io_err)?;
     Ok(Written {
         chunks: parts.chunk_indexes.len() as u32,
         topics: topics.into_iter().collect(),

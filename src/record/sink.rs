@@ -38,6 +38,17 @@ unsafe impl bytemuck::Zeroable for Block {}
 // SAFETY: as above; `Block` is `Copy` and `repr(C)`.
 unsafe impl bytemuck::Pod for Block {}
 
+/// Creates (or truncates) the file at `path` for a [`Sink`]: readable as well as writable, since
+/// the sink reads back the file's last partial block before it goes on past the page cache.
+pub(crate) fn create(path: &std::path::Path) -> io::Result<File> {
+    std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .open(path)
+}
+
 /// The data section's writer.
 pub(crate) enum Sink {
     Buffered(BufWriter<File>),
@@ -324,13 +335,7 @@ mod tests {
         let dir = tempfile::tempdir().expect("temp dir");
         let path = dir.path().join("sink.bin");
         let mut expected = pattern(start, 1);
-        let mut file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .open(&path)
-            .expect("create");
+        let mut file = create(&path).expect("create");
         file.write_all(&expected).expect("header");
         let mut sink = make(file, start as u64);
         let direct = sink.is_direct();

@@ -16,6 +16,7 @@ use super::pipeline::{
     self, End, FileStart, Job, Offer, Queued, Settings, Shared, Threads, Written,
 };
 use super::proto;
+use super::sink;
 use super::{
     ENCODING, METADATA_NAME, RecordError, SCHEMA_VERSION, TIME_SCALE, file_descriptor_set, log_time,
 };
@@ -310,15 +311,7 @@ impl Recorder {
             path: path.clone(),
             error,
         };
-        // Read as well as written: the writer reads back the file's last partial block before it
-        // goes on past the page cache (record::sink).
-        let mut file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .open(&path)
-            .map_err(create_err)?;
+        let mut file = sink::create(&path).map_err(create_err)?;
 
         let mut bytes = mcap::MAGIC.to_vec();
         mcap_out::record(

@@ -384,7 +384,7 @@ fn contact_phase(
                 pair: (first + k) as u32,
                 energy: [
                     elastic_normal,
-                    force.elastic_energy - 0.5 * force.fn_elastic * force.fn_elastic,
+                    force.elastic_energy - elastic_normal,
                     force.viscous_power,
                     force.elastic_power,
                     force.sliding_loss,
