@@ -15,7 +15,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use polypack::geometry::parry_bridge::to_parry;
-use polypack::geometry::{Aabb, Overlap, Polygons, overlap};
+use polypack::geometry::{Aabb, Overlap, PairHint, Polygons, overlap, overlap_with};
 use polypack::math::{Isometry, Point};
 use polypack::sample::{Sample, SampleSpec};
 use rand::{Rng, SeedableRng};
@@ -623,8 +623,37 @@ fn sweep(p: &Packing, pairs: &[(u32, u32)]) -> f64 {
     acc
 }
 
+/// [`sweep`] with the hint the engine gives each pair: `Overlapped` for those in contact at
+/// the last evaluation (`overlapped[k]`, here the same packing), so that the near-miss test
+/// runs only for the others.
+fn sweep_hinted(p: &Packing, pairs: &[(u32, u32)], overlapped: &[bool]) -> f64 {
+    let view = p.world.view();
+    let mut acc = 0.0;
+    for (&(i, j), &before) in pairs.iter().zip(overlapped) {
+        let (i, j) = (i as usize, j as usize);
+        let hint = if before {
+            PairHint::Overlapped
+        } else {
+            PairHint::Unknown
+        };
+        if let Some(o) = overlap_with(
+            black_box(view.get(i)),
+            &p.centres[i],
+            black_box(view.get(j)),
+            &p.centres[j],
+            black_box(hint),
+        ) {
+            acc += o.delta;
+        }
+    }
+    acc
+}
+
 /// The kernel over every candidate pair of the step bench's packings, in the engine's order and
 /// memory layout: what a step's contact phase asks of it, without the rest of the step.
+///
+/// `_hinted`: the same sweep with the hint the engine gives ([`PairHint::Overlapped`] for the
+/// pairs in contact at the last evaluation, which skips their near-miss test).
 ///
 /// For 100 × 100 also two subsets of its pairs, those of 100 and of 1 000 consecutive particles
 /// from the middle: both sit in the caches, but only the first is few enough pairs for the
@@ -636,14 +665,15 @@ fn bench_packings(c: &mut Criterion) {
     for side in [10u32, 32, 100, 316] {
         let p = packing(side);
         let view = p.world.view();
-        let overlapping = p
+        let overlapped: Vec<bool> = p
             .pairs
             .iter()
-            .filter(|&&(i, j)| {
+            .map(|&(i, j)| {
                 let (i, j) = (i as usize, j as usize);
                 overlap(view.get(i), &p.centres[i], view.get(j), &p.centres[j]).is_some()
             })
-            .count();
+            .collect();
+        let overlapping = overlapped.iter().filter(|&&o| o).count();
         eprintln!(
             "step_packing/{side}x{side}: {} particles, {} candidate pairs, {overlapping} overlapping",
             view.len(),
@@ -653,6 +683,9 @@ fn bench_packings(c: &mut Criterion) {
         group.sample_size(if side >= 100 { 10 } else { 50 });
         group.bench_function(format!("{side}x{side}"), |bencher| {
             bencher.iter(|| sweep(&p, &p.pairs))
+        });
+        group.bench_function(format!("{side}x{side}_hinted"), |bencher| {
+            bencher.iter(|| sweep_hinted(&p, &p.pairs, &overlapped))
         });
         if side == 100 {
             let middle = side * side / 2;

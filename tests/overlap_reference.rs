@@ -3,8 +3,11 @@
 //! continuity.
 
 use polypack::geometry::parry_bridge::{from_parry, to_parry};
-use polypack::geometry::{ConvexPolygon, Overlap, area_centroid, intersection_polygon, overlap};
+use polypack::geometry::{
+    ConvexPolygon, Overlap, PairHint, area_centroid, intersection_polygon, overlap, overlap_with,
+};
 use polypack::math::{Isometry, Point, Real, Vector};
+use polypack::sample::{Sample, SampleSpec};
 use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -288,4 +291,84 @@ fn delta_and_normal_are_continuous_as_one_polygon_slides_through_the_other() {
             assert!(jn < 1e-9, "case {case}: |S| n̂ jumps by {jn} near s = {s0}");
         }
     }
+}
+
+/// `overlap_with(.., PairHint::Overlapped)` skips the near-miss test; the clip must then reach
+/// the same answer, to the last bit, for every pair: overlapping, touching, separated by a
+/// hair or by a gap, and the Voronoi tiling's neighbours, whose common edges agree only up to
+/// round-off (the snap's case).
+#[test]
+fn the_pair_hint_never_changes_the_result() {
+    let bits = |o: Option<Overlap>| format!("{o:?}"); // Debug round-trips f64 exactly
+    let mut apart = 0;
+    let mut check = |a: &[Point], ca: &Point, b: &[Point], cb: &Point| {
+        let plain = overlap(a, ca, b, cb);
+        let hinted = overlap_with(a, ca, b, cb, PairHint::Overlapped);
+        assert_eq!(
+            bits(plain),
+            bits(hinted),
+            "a {a:?} at {ca:?}, b {b:?} at {cb:?}"
+        );
+        assert_eq!(
+            bits(plain),
+            bits(overlap_with(a, ca, b, cb, PairHint::Unknown))
+        );
+        apart += usize::from(plain.is_none());
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(16);
+    for _ in 0..100_000 {
+        let p = random_pair(&mut rng);
+        check(&p.a, &p.ca, &p.b, &p.cb);
+    }
+    // Pairs just apart and just touching: B moved out along the line of centroids until it
+    // no longer overlaps, then back by 0, 1e-15 and 1e-9 of the distance.
+    for _ in 0..20_000 {
+        let p = random_pair(&mut rng);
+        let d = p.cb - p.ca;
+        let (mut lo, mut hi) = (0.0, 3.0);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            let b: Vec<Point> = p.b.iter().map(|v| v + d * mid).collect();
+            if overlap(&p.a, &p.ca, &b, &(p.cb + d * mid)).is_some() {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        for back in [0.0, 1e-15, 1e-9] {
+            let s = hi - back;
+            let b: Vec<Point> = p.b.iter().map(|v| v + d * s).collect();
+            check(&p.a, &p.ca, &b, &(p.cb + d * s));
+        }
+    }
+    // The tiling as generated (neighbours touch along edges shared up to round-off), then
+    // compressed by 0.1 % and by 1 % toward its centre.
+    let sample = Sample::generate(&SampleSpec {
+        nx: 12,
+        ny: 12,
+        seed: 5,
+    })
+    .expect("a sample");
+    let centre = Point::new(6.0, 6.0);
+    for scale in [1.0, 0.999, 0.99] {
+        let placed: Vec<(Vec<Point>, Point)> = sample
+            .polygons
+            .iter()
+            .zip(&sample.positions)
+            .map(|(shape, x)| {
+                let x = centre + (x - centre) * scale;
+                (shape.world_vertices(&Isometry::new(x.coords, 0.0)), x)
+            })
+            .collect();
+        for (i, (a, ca)) in placed.iter().enumerate() {
+            for (b, cb) in &placed[i + 1..] {
+                if (cb - ca).norm() < 3.0 {
+                    check(a, ca, b, cb);
+                    check(b, cb, a, ca);
+                }
+            }
+        }
+    }
+    // The pairs the skipped test could have settled, those that do not overlap, are many.
+    assert!(apart > 30_000, "{apart}");
 }

@@ -9,7 +9,7 @@ mod polygons;
 pub mod predicates;
 mod tolerance;
 
-pub use overlap::{Overlap, intersection_polygon, overlap};
+pub use overlap::{Overlap, PairHint, intersection_polygon, overlap, overlap_with};
 pub use polygon::{Aabb, ConvexPolygon, MAX_VERTICES, area_centroid};
 pub use polygons::{Polygons, PolygonsError, PolygonsView};
 pub use tolerance::{Tolerance, coordinate_scale};

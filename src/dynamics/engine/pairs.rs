@@ -6,7 +6,7 @@
 use rayon::prelude::*;
 
 use crate::contact::law::{contact_force, reduced_mass};
-use crate::geometry::overlap;
+use crate::geometry::{PairHint, overlap_with};
 use crate::math::spin_cross;
 
 use super::*;
@@ -122,8 +122,9 @@ impl Engine {
             params: &params,
             dt: self.last_dt,
         };
+        // It overlapped at that state: the hint only skips the near-miss test.
         let (ov, force, history) = at
-            .contact(c.i, c.j, old)
+            .contact(c.i, c.j, old, PairHint::Overlapped)
             .expect("a contact of the last evaluation overlaps at its state");
         Contact {
             i: c.i,
@@ -364,7 +365,7 @@ fn contact_phase(
         let slots = history.iter_mut().zip(before).zip(forces);
         for (k, (&(i, j), ((slot, before), pair_force))) in pairs.iter().zip(slots).enumerate() {
             let old = if friction { before.as_ref() } else { None };
-            let Some((ov, force, history)) = at.contact(i, j, old) else {
+            let Some((ov, force, history)) = at.contact(i, j, old, hint_after(before)) else {
                 *slot = None;
                 *pair_force = None;
                 continue;
@@ -472,26 +473,40 @@ impl Evaluation<'_> {
     /// The contact of the candidate pair (i, j), if the two overlap: its geometry (Sec. II A),
     /// force (Eq. (4)) and the history after this evaluation, from `old`, the history before
     /// it. The contact phase and [`Engine::contacts`]' recomputation both call this, which is
-    /// what makes the two agree to the last bit.
+    /// what makes the two agree to the last bit. `hint` only orders the overlap's tests.
     #[inline(always)]
     fn contact(
         &self,
         i: u32,
         j: u32,
         old: Option<&ContactHistory>,
+        hint: PairHint,
     ) -> Option<(Overlap, ContactForce, ContactHistory)> {
         let (iu, ju) = (i as usize, j as usize);
         let (a, b) = (&self.state[iu], &self.state[ju]);
-        let ov = overlap(
+        let ov = overlap_with(
             self.world.get(iu),
             &a.position,
             self.world.get(ju),
             &b.position,
+            hint,
         )?;
         let v_i = a.velocity + spin_cross(a.omega, &ov.branch_a);
         let v_j = b.velocity + spin_cross(b.omega, &ov.branch_b);
         let m_eff = reduced_mass(self.inv_mass[iu], self.inv_mass[ju]);
         let (force, history) = contact_force(&ov, &(v_i - v_j), m_eff, self.params, old, self.dt);
         Some((ov, force, history))
+    }
+}
+
+/// The overlap's hint for a pair from the history it starts from: a pair with one was in
+/// contact at the last evaluation (with or without friction, the contact phase keeps a history
+/// for every closed contact).
+#[inline(always)]
+fn hint_after(before: &Option<ContactHistory>) -> PairHint {
+    if before.is_some() {
+        PairHint::Overlapped
+    } else {
+        PairHint::Unknown
     }
 }

@@ -20,8 +20,10 @@
 //! polygons' runs are clipped side by side so that their dependency chains overlap; each t is
 //! computed only for the lines an edge actually crosses. A near miss is usually settled before
 //! any of this by the edge line of B that A's centroid is farthest outside of: if every vertex
-//! of A is outside it, it separates the polygons. The result is the same, to the last bit, as
-//! clipping every edge against every line.
+//! of A is outside it, it separates the polygons. A caller that knows the pair overlapped at its
+//! last evaluation ([`PairHint::Overlapped`], the engine's persisting contacts) skips that test:
+//! it settles few of them and costs a fifth of an overlapping pair. The result is the same, to
+//! the last bit, as clipping every edge against every line, with or without the test.
 //!
 //! The contact frame comes from the same pieces. The integral of the outward normal of A over
 //! ∂A ∩ B, `N_A = Σ rot_cw(piece)`, equals rot_cw(C2 − C1) when the boundaries cross twice
@@ -142,11 +144,36 @@ const TOUCH_AREA: Real = 1e-12;
 // Edges and lines are tracked in u32 bit masks.
 const _: () = assert!(MAX_VERTICES <= 32);
 
+/// What the caller knows of a pair before its overlap is computed. It decides which tests run
+/// first, never the result: [`overlap_with`] returns the same bits for either.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PairHint {
+    /// Nothing: the near-miss test (the edge line of B that A's centroid is farthest outside
+    /// of) runs first, since most candidate pairs that do not overlap are settled by it.
+    Unknown,
+    /// The pair overlapped at the last evaluation and most likely still does: the near-miss
+    /// test, a fifth of an overlapping pair's cost, is skipped. A pair that has come apart is
+    /// then found separated by the clip, which takes longer than the test would have.
+    Overlapped,
+}
+
 /// The overlap of the convex polygons `a` and `b`, given by their world-frame vertices
 /// (counter-clockwise) and the world positions of their centroids, or `None` when they do not
 /// overlap (including touching only). Never returns non-finite values for finite input.
-#[allow(clippy::neg_cmp_op_on_partial_ord)] // deliberate: a NaN must fail the test
 pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> Option<Overlap> {
+    overlap_with(a, center_a, b, center_b, PairHint::Unknown)
+}
+
+/// [`overlap`], with what the caller knows of the pair ([`PairHint`]); the result is the same
+/// to the last bit whatever the hint.
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // deliberate: a NaN must fail the test
+pub fn overlap_with(
+    a: &[Point],
+    center_a: &Point,
+    b: &[Point],
+    center_b: &Point,
+    hint: PairHint,
+) -> Option<Overlap> {
     debug_assert!(a.len() >= 3 && a.len() <= MAX_VERTICES);
     debug_assert!(b.len() >= 3 && b.len() <= MAX_VERTICES);
     let bounds_a = Bounds::of(a);
@@ -156,8 +183,11 @@ pub fn overlap(a: &[Point], center_a: &Point, b: &[Point], center_b: &Point) -> 
         return None;
     }
     // The near misses: most are separated by the edge line of B that A's centroid is farthest
-    // outside of.
-    if let Some(j) = farthest_line_outside(center_a, b)
+    // outside of. The test is only a shortcut: a line with every vertex of A outside it by
+    // more than the rough snap leaves no piece of A's edges inside B, and none of B's inside A,
+    // so the clip below returns `None` for them too.
+    if hint == PairHint::Unknown
+        && let Some(j) = farthest_line_outside(center_a, b)
         && surely_separates(a, b, bounds_b.rough_snap, j)
     {
         return None;
