@@ -496,6 +496,22 @@ fn bench_group(c: &mut Criterion, name: &str, pairs: &[Pair]) {
             acc
         })
     });
+    // The hint the engine gives a pair in contact at the last evaluation (for the near misses
+    // the kernel then runs the clip instead of the near-miss test: what a pair that came apart
+    // costs).
+    group.bench_function("polypack_kernel_hinted_overlapped", |bencher| {
+        bencher.iter(|| {
+            let mut acc = 0.0;
+            for p in pairs {
+                let hint = black_box(PairHint::Overlapped);
+                if let Some(o) = overlap_with(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb, hint)
+                {
+                    acc += o.delta;
+                }
+            }
+            acc
+        })
+    });
     group.bench_function("reference_kernel", |bencher| {
         bencher.iter(|| {
             let mut acc = 0.0;
