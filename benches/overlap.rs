@@ -781,6 +781,8 @@ mod fuzz {
         compared: usize,
         overlapping: usize,
         mismatches: usize,
+        /// Pairs whose result with `PairHint::Overlapped` differs from the plain kernel's.
+        hint_mismatches: usize,
     }
 
     impl Tally {
@@ -794,8 +796,17 @@ mod fuzz {
             for (x, cx, y, cy) in [(a, &ca, b, &cb), (b, &cb, a, &ca)] {
                 let ours = overlap(x, cx, y, cy);
                 let theirs = reference::overlap_reference_kernel(x, cx, y, cy);
+                // The engine's hint for a pair that was in contact skips the near-miss test;
+                // the result must not change.
+                let hinted = overlap_with(x, cx, y, cy, PairHint::Overlapped);
                 self.compared += 1;
                 self.overlapping += usize::from(theirs.is_some());
+                if bits(&hinted) != bits(&ours) {
+                    self.hint_mismatches += 1;
+                    if self.hint_mismatches <= 10 {
+                        eprintln!("hint mismatch: {hinted:?}\n   vs {ours:?}\n  for {x:?} / {y:?}");
+                    }
+                }
                 if bits(&ours) != bits(&theirs) {
                     self.mismatches += 1;
                     if self.mismatches <= 10 {
@@ -809,8 +820,8 @@ mod fuzz {
 
         fn report(&self, what: &str) {
             eprintln!(
-                "{what}: {} compared so far ({} overlapping), {} mismatches",
-                self.compared, self.overlapping, self.mismatches
+                "{what}: {} compared so far ({} overlapping), {} mismatches, {} with the hint",
+                self.compared, self.overlapping, self.mismatches, self.hint_mismatches
             );
         }
     }
@@ -957,5 +968,9 @@ mod fuzz {
         }
         tally.report("needles");
         assert_eq!(tally.mismatches, 0, "the kernel differs from the reference");
+        assert_eq!(
+            tally.hint_mismatches, 0,
+            "the pair hint changes the kernel's result"
+        );
     }
 }
