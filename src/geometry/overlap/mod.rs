@@ -21,9 +21,9 @@
 //! computed only for the lines an edge actually crosses. A near miss is usually settled before
 //! any of this by the edge line of B that A's centroid is farthest outside of: if every vertex
 //! of A is outside it, it separates the polygons. A caller that knows the pair overlapped at its
-//! last evaluation ([`PairHint::Overlapped`], the engine's persisting contacts) skips that test:
-//! it settles few of them and costs a fifth of an overlapping pair. The result is the same, to
-//! the last bit, as clipping every edge against every line, with or without the test.
+//! last evaluation ([`PairHint::Overlapped`], the engine's persisting contacts) skips that test,
+//! which settles few such pairs and costs about 14 % of an overlapping pair's time. The result
+//! is the same, to the last bit, as clipping every edge against every line, with or without it.
 //!
 //! The contact frame comes from the same pieces. The integral of the outward normal of A over
 //! ∂A ∩ B, `N_A = Σ rot_cw(piece)`, equals rot_cw(C2 − C1) when the boundaries cross twice
@@ -152,7 +152,7 @@ pub enum PairHint {
     /// of) runs first, since most candidate pairs that do not overlap are settled by it.
     Unknown,
     /// The pair overlapped at the last evaluation and most likely still does: the near-miss
-    /// test, a fifth of an overlapping pair's cost, is skipped. A pair that has come apart is
+    /// test, about 14 % of an overlapping pair's time, is skipped. A pair that has come apart is
     /// then found separated by the clip, which takes longer than the test would have.
     Overlapped,
 }
