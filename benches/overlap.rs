@@ -485,33 +485,26 @@ fn bench_group(c: &mut Criterion, name: &str, pairs: &[Pair]) {
         .collect();
     let mut group = c.benchmark_group(name);
     group.throughput(criterion::Throughput::Elements(pairs.len() as u64));
-    group.bench_function("polypack_kernel", |bencher| {
-        bencher.iter(|| {
-            let mut acc = 0.0;
-            for p in pairs {
-                if let Some(o) = overlap(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb) {
-                    acc += o.delta;
+    // `Overlapped` is the hint the engine gives a pair in contact at the last evaluation (for
+    // the near misses the kernel then runs the clip instead of the near-miss test: what a pair
+    // that came apart costs).
+    for (label, hint) in [
+        ("polypack_kernel", PairHint::Unknown),
+        ("polypack_kernel_hinted_overlapped", PairHint::Overlapped),
+    ] {
+        group.bench_function(label, |bencher| {
+            bencher.iter(|| {
+                let mut acc = 0.0;
+                for p in pairs {
+                    let (a, b, hint) = (black_box(&p.a), black_box(&p.b), black_box(hint));
+                    if let Some(o) = overlap_with(a, &p.ca, b, &p.cb, hint) {
+                        acc += o.delta;
+                    }
                 }
-            }
-            acc
-        })
-    });
-    // The hint the engine gives a pair in contact at the last evaluation (for the near misses
-    // the kernel then runs the clip instead of the near-miss test: what a pair that came apart
-    // costs).
-    group.bench_function("polypack_kernel_hinted_overlapped", |bencher| {
-        bencher.iter(|| {
-            let mut acc = 0.0;
-            for p in pairs {
-                let hint = black_box(PairHint::Overlapped);
-                if let Some(o) = overlap_with(black_box(&p.a), &p.ca, black_box(&p.b), &p.cb, hint)
-                {
-                    acc += o.delta;
-                }
-            }
-            acc
-        })
-    });
+                acc
+            })
+        });
+    }
     group.bench_function("reference_kernel", |bencher| {
         bencher.iter(|| {
             let mut acc = 0.0;
@@ -621,17 +614,18 @@ fn packing(side: u32) -> Packing {
 }
 
 /// The kernel over `pairs` of the packing `p`, in their order (the sum of δ, so that nothing is
-/// optimised away).
-fn sweep(p: &Packing, pairs: &[(u32, u32)]) -> f64 {
+/// optimised away), each pair with the hint `hint(k)`.
+fn sweep_with(p: &Packing, pairs: &[(u32, u32)], hint: impl Fn(usize) -> PairHint) -> f64 {
     let view = p.world.view();
     let mut acc = 0.0;
-    for &(i, j) in pairs {
+    for (k, &(i, j)) in pairs.iter().enumerate() {
         let (i, j) = (i as usize, j as usize);
-        if let Some(o) = overlap(
+        if let Some(o) = overlap_with(
             black_box(view.get(i)),
             &p.centres[i],
             black_box(view.get(j)),
             &p.centres[j],
+            black_box(hint(k)),
         ) {
             acc += o.delta;
         }
@@ -639,30 +633,22 @@ fn sweep(p: &Packing, pairs: &[(u32, u32)]) -> f64 {
     acc
 }
 
-/// [`sweep`] with the hint the engine gives each pair: `Overlapped` for those in contact at
-/// the last evaluation (`overlapped[k]`, here the same packing), so that the near-miss test
+/// [`sweep_with`] without hints.
+fn sweep(p: &Packing, pairs: &[(u32, u32)]) -> f64 {
+    sweep_with(p, pairs, |_| PairHint::Unknown)
+}
+
+/// [`sweep_with`] with the hint the engine gives each pair: `Overlapped` for those in contact
+/// at the last evaluation (`overlapped[k]`, here the same packing), so that the near-miss test
 /// runs only for the others.
 fn sweep_hinted(p: &Packing, pairs: &[(u32, u32)], overlapped: &[bool]) -> f64 {
-    let view = p.world.view();
-    let mut acc = 0.0;
-    for (&(i, j), &before) in pairs.iter().zip(overlapped) {
-        let (i, j) = (i as usize, j as usize);
-        let hint = if before {
+    sweep_with(p, pairs, |k| {
+        if overlapped[k] {
             PairHint::Overlapped
         } else {
             PairHint::Unknown
-        };
-        if let Some(o) = overlap_with(
-            black_box(view.get(i)),
-            &p.centres[i],
-            black_box(view.get(j)),
-            &p.centres[j],
-            black_box(hint),
-        ) {
-            acc += o.delta;
         }
-    }
-    acc
+    })
 }
 
 /// The kernel over every candidate pair of the step bench's packings, in the engine's order and
