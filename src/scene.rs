@@ -40,6 +40,7 @@
 //! [numerics.relaxation]       # when "the sample is allowed to relax" has finished
 //! force_tolerance = 1e-2      # largest unbalanced force / mean contact force (> 0)
 //! kinetic_tolerance = 1e-6    # kinetic / elastic energy         (> 0)
+//! # stress_tolerance = 1e-3   # |Love − applied| / applied (> 0); absent: not checked
 //! check_interval = 100        # steps between checks             (≥ 1)
 //! max_time = 10.0             # per stage, in units of t0        (> 0)
 //! strain_cap = 0.1            # |ε| that counts as failure       (> 0)

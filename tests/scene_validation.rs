@@ -122,6 +122,19 @@ fn resolved_toml_reads_back_to_the_same_scene() {
     }
 }
 
+#[test]
+fn the_optional_stress_tolerance_reads_back_when_set_and_stays_absent_when_not() {
+    let set =
+        parse("[numerics.relaxation]\nstress_tolerance = 1e-3\n[[stages]]\nkind = \"relax\"\n")
+            .expect("valid");
+    assert_eq!(set.numerics.relaxation.stress_tolerance, Some(1e-3));
+    let again = parse(&set.resolved_toml()).expect("valid");
+    assert_eq!(again.numerics, set.numerics);
+    let unset = Scene::from_path(&bundled_path()).expect("valid");
+    assert_eq!(unset.numerics.relaxation.stress_tolerance, None);
+    assert!(!unset.resolved_toml().contains("stress_tolerance"));
+}
+
 /// The ```toml blocks of a Markdown text (or of `//!` doc comments with the prefix removed).
 fn toml_blocks(markdown: &str) -> Vec<String> {
     let mut blocks = Vec::new();
@@ -192,6 +205,7 @@ fn defaults_are_table_one() {
         Relaxation {
             force_tolerance: 1e-2,
             kinetic_tolerance: 1e-6,
+            stress_tolerance: None,
             check_interval: 100,
             max_time: 10.0,
             strain_cap: 0.1,
@@ -621,6 +635,21 @@ const BAD: &[Bad] = &[
         toml: "[numerics.relaxation]\nkinetic_tolerance = -1e-6\n[[stages]]\nkind = \"relax\"\n",
         expect: Expect::Problem("numerics.relaxation.kinetic_tolerance"),
         mentions: &["numerics.relaxation.kinetic_tolerance = -0.000001"],
+    },
+    Bad {
+        what: "zero stress tolerance",
+        toml: "[numerics.relaxation]\nstress_tolerance = 0.0\n[[stages]]\nkind = \"relax\"\n",
+        expect: Expect::Problem("numerics.relaxation.stress_tolerance"),
+        mentions: &[
+            "numerics.relaxation.stress_tolerance = 0",
+            "stress_tolerance > 0",
+        ],
+    },
+    Bad {
+        what: "infinite stress tolerance",
+        toml: "[numerics.relaxation]\nstress_tolerance = inf\n[[stages]]\nkind = \"relax\"\n",
+        expect: Expect::Problem("numerics.relaxation.stress_tolerance"),
+        mentions: &["numerics.relaxation.stress_tolerance = inf", "or no key"],
     },
     Bad {
         what: "negative check interval",

@@ -76,6 +76,25 @@ impl Measurement {
     pub fn eps3(&self) -> Real {
         self.gradient[(0, 0)]
     }
+    /// How far the internal Love–Weber stress is from the applied one: the largest deviation
+    /// of a component (σ1, σ3 and the shear, which is applied as zero) over the larger applied
+    /// component, 0 when nothing is applied. At rest the two are equal (the engine's strongest
+    /// self-check, docs/design.md), so this shows the part of a standing oscillation that the
+    /// kinetic energy misses at its turning points (docs/relaxation.md).
+    pub fn stress_deviation(&self) -> Real {
+        let (s1, s3) = self.applied;
+        let scale = s1.abs().max(s3.abs());
+        if scale == 0.0 {
+            return 0.0;
+        }
+        let l = &self.love;
+        let d = (l[(1, 1)] - s1)
+            .abs()
+            .max((l[(0, 0)] - s3).abs())
+            .max(l[(0, 1)].abs())
+            .max(l[(1, 0)].abs());
+        d / scale
+    }
     /// Kinetic over elastic energy.
     pub fn kinetic_ratio(&self) -> Real {
         let el = self.ledger.elastic();

@@ -144,7 +144,12 @@ impl StageCursor {
         }
         if !ramping {
             self.strain_history.push((m.time, strain));
-            if m.unbalanced < relax.force_tolerance && m.kinetic_ratio() < relax.kinetic_tolerance {
+            if m.unbalanced < relax.force_tolerance
+                && m.kinetic_ratio() < relax.kinetic_tolerance
+                && relax
+                    .stress_tolerance
+                    .is_none_or(|tol| m.stress_deviation() < tol)
+            {
                 return Some(StageOutcome::Relaxed);
             }
         }
@@ -270,6 +275,48 @@ mod tests {
             Some(StageOutcome::Relaxed)
         );
         assert_eq!(c.kinetic_history.len(), 3);
+    }
+
+    #[test]
+    fn with_a_stress_tolerance_a_state_at_rest_relaxes_only_where_love_equals_applied() {
+        // σ1 = 3, σ3 = 1 applied; at rest (no kinetic energy, no unbalanced force).
+        let at_rest = |love_1: Real, love_3: Real, shear: Real| Measurement {
+            applied: (3.0, 1.0),
+            love: Matrix2::new(love_3, shear, shear, love_1),
+            ..measurement(1.0, 0.0, 0.0, 0.0)
+        };
+        // The largest component's deviation over the larger applied component.
+        assert_eq!(at_rest(3.0, 1.0, 0.0).stress_deviation(), 0.0);
+        assert!((at_rest(3.006, 1.0, 0.0).stress_deviation() - 0.002).abs() < 1e-12);
+        assert!((at_rest(3.0, 1.003, 0.0).stress_deviation() - 0.001).abs() < 1e-12);
+        assert!((at_rest(3.0, 1.0, -0.009).stress_deviation() - 0.003).abs() < 1e-12);
+        // Nothing applied: the kinetic and force criteria alone decide.
+        assert_eq!(
+            Measurement {
+                love: Matrix2::new(0.1, 0.0, 0.0, 0.1),
+                ..measurement(1.0, 0.0, 0.0, 0.0)
+            }
+            .stress_deviation(),
+            0.0
+        );
+
+        let s = schedule(0, 100);
+        let judge = |m: &Measurement, stress_tolerance: Option<Real>| {
+            let relax = Relaxation {
+                stress_tolerance,
+                ..Relaxation::default()
+            };
+            cursor().judge(m, false, &[], &relax, &s)
+        };
+        let off = at_rest(3.006, 1.0, 0.0);
+        // The default does not look at the stress (every earlier result).
+        assert_eq!(judge(&off, None), Some(StageOutcome::Relaxed));
+        assert_eq!(judge(&off, Some(1e-3)), None);
+        assert_eq!(judge(&off, Some(3e-3)), Some(StageOutcome::Relaxed));
+        assert_eq!(
+            judge(&at_rest(3.0015, 1.0, 0.0), Some(1e-3)),
+            Some(StageOutcome::Relaxed)
+        );
     }
 
     #[test]

@@ -282,6 +282,8 @@ impl From<&Numerics> for RawNumerics {
 pub(super) struct RawRelaxation {
     pub(super) force_tolerance: f64,
     pub(super) kinetic_tolerance: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub(super) stress_tolerance: Option<f64>,
     pub(super) check_interval: i64,
     pub(super) max_time: f64,
     pub(super) strain_cap: f64,
@@ -303,6 +305,7 @@ impl From<&RawNumerics> for Numerics {
             relaxation: Relaxation {
                 force_tolerance: r.force_tolerance,
                 kinetic_tolerance: r.kinetic_tolerance,
+                stress_tolerance: r.stress_tolerance,
                 check_interval: count_or_one(r.check_interval),
                 max_time: r.max_time,
                 strain_cap: r.strain_cap,
@@ -322,6 +325,7 @@ impl From<&Relaxation> for RawRelaxation {
         RawRelaxation {
             force_tolerance: r.force_tolerance,
             kinetic_tolerance: r.kinetic_tolerance,
+            stress_tolerance: r.stress_tolerance,
             check_interval: i64::from(r.check_interval),
             max_time: r.max_time,
             strain_cap: r.strain_cap,

@@ -104,8 +104,17 @@ impl Default for Numerics {
 pub struct Relaxation {
     /// Relaxed when the largest unbalanced force over the mean contact force is below this...
     pub force_tolerance: Real,
-    /// ...and the kinetic energy over the elastic energy is below this.
+    /// ...and the kinetic energy over the elastic energy is below this...
     pub kinetic_tolerance: Real,
+    /// ...and the Love–Weber stress deviates from the applied one by less than this, relative
+    /// to the larger applied component
+    /// ([`stress_deviation`](crate::protocol::Measurement::stress_deviation)); `None` (the
+    /// default, every earlier result) does not check it. The kinetic energy alone misses an oscillation
+    /// caught at its turning point, where the sample is at rest for a moment and the
+    /// oscillation's energy is all elastic: a breathing oscillation of relative stress amplitude
+    /// s holds about s² of the elastic energy, so 10⁻³ judges that half as the kinetic
+    /// tolerance 10⁻⁶ judges the other. Large samples and fast ramps need it (docs/relaxation.md).
+    pub stress_tolerance: Option<Real>,
     /// Steps between two equilibrium checks.
     pub check_interval: u32,
     /// Time limit of one stage (ramp and relaxation), in units of t0.
@@ -119,6 +128,7 @@ impl Default for Relaxation {
         Relaxation {
             force_tolerance: 1e-2,
             kinetic_tolerance: 1e-6,
+            stress_tolerance: None,
             check_interval: 100,
             max_time: 10.0,
             strain_cap: 0.1,

@@ -275,6 +275,16 @@ fn validate_material(check: &mut Checker, raw: &RawMaterial) -> Material {
 
 fn validate_numerics(check: &mut Checker, raw: &RawNumerics) -> Numerics {
     check.rules(raw, &rules::NUMERICS);
+    // Optional: absent, the stress is not checked.
+    if let Some(x) = raw.relaxation.stress_tolerance {
+        check.real(
+            "numerics.relaxation.stress_tolerance",
+            x,
+            rules::POSITIVE,
+            "stress_tolerance > 0 (relative to the larger applied stress), or no key to leave \
+             the stress unchecked",
+        );
+    }
     Numerics::from(raw)
 }
 

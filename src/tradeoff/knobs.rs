@@ -24,7 +24,7 @@ pub enum Knob {
     Steps,
     /// Gear's fifth-order predictor–corrector or velocity Verlet.
     Integrator,
-    /// The relaxation criterion: force tolerance × f and kinetic tolerance × f².
+    /// The relaxation criterion: force tolerance × f, kinetic tolerance × f², stress tolerance × f.
     Relaxation,
     /// Steps between rebuilds of the membrane.
     Membrane,
@@ -79,11 +79,18 @@ impl Knob {
             Knob::Lambda => short(scene.material.lambda),
             Knob::Steps => format!("{}", n.steps_per_period),
             Knob::Integrator => n.integrator.name().to_string(),
-            Knob::Relaxation => format!(
-                "{} / {}",
-                short(n.relaxation.force_tolerance),
-                short(n.relaxation.kinetic_tolerance)
-            ),
+            Knob::Relaxation => {
+                let r = &n.relaxation;
+                let forces = format!(
+                    "{} / {}",
+                    short(r.force_tolerance),
+                    short(r.kinetic_tolerance)
+                );
+                match r.stress_tolerance {
+                    Some(s) => format!("{forces} / {}", short(s)),
+                    None => forces,
+                }
+            }
             Knob::Membrane => format!("{}", n.membrane_interval),
             Knob::Ramp => format!("{}", probe.ramp_time),
             Knob::Hold => format!("{}", probe.hold_time),
@@ -122,6 +129,9 @@ fn with_level(base: &Scene, knob: Knob, factor: Real) -> Scene {
             let r = &mut s.numerics.relaxation;
             r.force_tolerance *= factor;
             r.kinetic_tolerance *= factor * factor;
+            // The stress deviation's square is the oscillation's elastic share, as K/E is
+            // its kinetic one.
+            r.stress_tolerance = r.stress_tolerance.map(|s| s * factor);
         }
         Knob::Membrane => {
             let m = (Real::from(base.numerics.membrane_interval) * factor).round();
@@ -272,6 +282,7 @@ mod tests {
         let close = |a: Real, b: Real| (a - b).abs() <= 1e-12 * b;
         assert!(close(r.numerics.relaxation.force_tolerance, 1e-3));
         assert!(close(r.numerics.relaxation.kinetic_tolerance, 1e-8));
+        assert_eq!(r.numerics.relaxation.stress_tolerance, None);
         let p = r.probe.unwrap();
         assert_eq!(p.ramp_time, 1.0);
         assert_eq!(p.hold_time, 3.0);
