@@ -2,11 +2,12 @@
 //! compressed and stepped under the membrane, and the invariants that a parallel contact phase
 //! or force sum would break at scale hold.
 //!
-//! It is not relaxed here. From the tiling, `polypack run` of an isotropic stage to 0.5 MPa with
-//! a 0.1 t0 ramp (2500 steps) rings the whole sample in its breathing mode: 4800 steps after the
-//! ramp (t = 0.29 t0) the Love stress was 1.44 times the applied one, after a peak of 1.55 at
-//! 0.26 t0, and the kinetic energy 6.5 % of the elastic one (docs/performance.md). Relaxing it to the
-//! runner's tolerance takes far more steps than CI has time for at today's speed.
+//! It is not relaxed here. A ramp rings the whole sample in its breathing mode, whose period
+//! grows with the sample (0.16 t0 at 128 × 128, ≈ 0.38 t0 here) while it loses a fixed 60 % of
+//! its energy per period: relaxing 128 × 128 to rest after a 0.1 t0 ramp took 54 800 steps, and
+//! this sample would need ≈ 75 000 steps even after a smooth ramp of four periods, 7·10⁹
+//! particle-steps (docs/relaxation.md): about an hour on two cores today, 20 minutes at issue
+//! 16's speed goal.
 
 use polypack::dynamics::{Engine, EngineConfig, Particles};
 use polypack::math::{Point, Real, Vector};
