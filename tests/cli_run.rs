@@ -128,6 +128,48 @@ fn a_small_scene_runs_and_writes_its_results() {
     assert_eq!(csv.lines().count(), 2, "{csv}");
 }
 
+/// A stage called relaxed while its Love stress is further from the applied one than
+/// √kinetic_tolerance gets a note in the table and in summary.txt (docs/relaxation.md); with
+/// `stress_tolerance` set the check waits for the stress, and there is no note.
+#[test]
+fn a_relaxed_stage_with_its_stress_off_the_applied_one_gets_a_note() {
+    let dir = tempfile::tempdir().unwrap();
+    // 16 × 16 after a 0.1 t0 ramp: the default check ends the stage at a turning point of the
+    // breathing oscillation, with the stress 0.2–0.3 % off (measured).
+    let run = |stress: &str, name: &str| {
+        let scene = dir.path().join(format!("{name}.toml"));
+        std::fs::write(
+            &scene,
+            format!(
+                "[sample]\nnx = 16\nny = 16\n[numerics.relaxation]\n{stress}\n[[stages]]\n\
+                 kind = \"isotropic\"\npressure = 0.5\nramp_time = 0.1\n"
+            ),
+        )
+        .unwrap();
+        let out = dir.path().join(name);
+        let (ok, stdout, stderr) = polypack(&[
+            "--quiet",
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(ok && stdout.contains("relaxed"), "{stdout}{stderr}");
+        let summary = std::fs::read_to_string(out.join("summary.txt")).unwrap();
+        (stdout, summary)
+    };
+    let (stdout, summary) = run("", "default");
+    for text in [&stdout, &summary] {
+        assert!(
+            text.contains("note: relaxed with the Love stress")
+                && text.contains("numerics.relaxation.stress_tolerance = 1e-3"),
+            "{text}"
+        );
+    }
+    let (stdout, _) = run("stress_tolerance = 1e-3", "checked");
+    assert!(!stdout.contains("note:"), "{stdout}");
+}
+
 /// In a log (stderr not a terminal, as here: the test captures it) the spinner draws nothing, so
 /// `run` prints a plain progress line at a steady interval: time, stage, step, steps/s.
 #[test]
