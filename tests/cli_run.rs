@@ -16,6 +16,17 @@ fn polypack(args: &[&str]) -> (bool, String, String) {
     )
 }
 
+/// `polypack --quiet run SCENE --out OUT`.
+fn run_into(scene: &Path, out: &Path) -> (bool, String, String) {
+    polypack(&[
+        "--quiet",
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 const STAGE: &str = "[[stages]]\nkind = \"isotropic\"\npressure = 0.5\n";
 
 #[test]
@@ -109,13 +120,7 @@ fn a_small_scene_runs_and_writes_its_results() {
     )
     .unwrap();
     let out = dir.path().join("results");
-    let (ok, stdout, stderr) = polypack(&[
-        "--quiet",
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (ok, stdout, stderr) = run_into(&scene, &out);
     assert!(ok, "{stderr}");
     assert!(
         stdout.contains("squeeze") && stdout.contains("relaxed"),
@@ -147,13 +152,7 @@ fn a_relaxed_stage_with_its_stress_off_the_applied_one_gets_a_note() {
         )
         .unwrap();
         let out = dir.path().join(name);
-        let (ok, stdout, stderr) = polypack(&[
-            "--quiet",
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let (ok, stdout, stderr) = run_into(&scene, &out);
         assert!(ok && stdout.contains("relaxed"), "{stdout}{stderr}");
         let summary = std::fs::read_to_string(out.join("summary.txt")).unwrap();
         (stdout, summary)
