@@ -376,19 +376,21 @@ pub fn summary_table(scene: &Scene, s: &RunSummary) -> String {
         if let StageOutcome::Failed { reason } = &r.outcome {
             let _ = writeln!(t, "    failed: {reason}");
         }
+        // A relaxed stage whose stress is further off than the criterion, had it been set at
+        // √kinetic_tolerance, would allow (docs/relaxation.md).
         let relax = &scene.numerics.relaxation;
         let paired = relax.kinetic_tolerance.sqrt();
+        let deviation = m.stress_deviation();
         if r.outcome == StageOutcome::Relaxed
             && relax.stress_tolerance.is_none_or(|tol| tol > paired)
-            && m.stress_deviation() > paired
+            && deviation > paired
         {
             let _ = writeln!(
                 t,
-                "    note: relaxed with the Love stress {:.1e} of the applied stress off it (more \
-                 than √kinetic_tolerance = {paired:.0e}): the check may have caught an oscillation \
-                 at its turning point; numerics.relaxation.stress_tolerance = {paired:.0e} waits \
-                 for it to decay (docs/relaxation.md)",
-                m.stress_deviation()
+                "    note: relaxed with the Love stress {deviation:.1e} of the applied stress off \
+                 it (more than √kinetic_tolerance = {paired:.0e}): the check may have caught an \
+                 oscillation at its turning point; numerics.relaxation.stress_tolerance = \
+                 {paired:.0e} waits for it to decay (docs/relaxation.md)"
             );
         }
         if r.outcome != StageOutcome::Relaxed {

@@ -105,7 +105,8 @@ impl StageCursor {
     /// Books the relaxation check of `m` (with `detached` the particles off the membrane now)
     /// and says how the stage ended, if it did: failed when the strain passes the cap or a
     /// particle stays off the membrane, relaxed when the unbalanced force and the kinetic
-    /// energy are below their tolerances after the ramp.
+    /// energy (and the stress's deviation, when its tolerance is set) are below their
+    /// tolerances after the ramp.
     pub(crate) fn judge(
         &mut self,
         m: &Measurement,

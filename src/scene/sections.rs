@@ -109,11 +109,12 @@ pub struct Relaxation {
     /// ...and the Love–Weber stress deviates from the applied one by less than this, relative
     /// to the larger applied component
     /// ([`stress_deviation`](crate::protocol::Measurement::stress_deviation)); `None` (the
-    /// default, every earlier result) does not check it. The kinetic energy alone misses an oscillation
-    /// caught at its turning point, where the sample is at rest for a moment and the
-    /// oscillation's energy is all elastic: a breathing oscillation of relative stress amplitude
-    /// s holds about s² of the elastic energy, so 10⁻³ judges that half as the kinetic
-    /// tolerance 10⁻⁶ judges the other. Large samples and fast ramps need it (docs/relaxation.md).
+    /// default, every earlier result) does not check it. The kinetic energy alone misses an
+    /// oscillation caught at its turning point, where the sample is at rest for a moment and
+    /// the oscillation's energy is all elastic: a breathing oscillation of relative stress
+    /// amplitude s holds about s² of the elastic energy, so 10⁻³ judges that half as the
+    /// kinetic tolerance 10⁻⁶ judges the other. Large samples and fast ramps need it
+    /// (docs/relaxation.md).
     pub stress_tolerance: Option<Real>,
     /// Steps between two equilibrium checks.
     pub check_interval: u32,

@@ -81,14 +81,14 @@ impl Knob {
             Knob::Integrator => n.integrator.name().to_string(),
             Knob::Relaxation => {
                 let r = &n.relaxation;
-                let forces = format!(
+                let tolerances = format!(
                     "{} / {}",
                     short(r.force_tolerance),
                     short(r.kinetic_tolerance)
                 );
                 match r.stress_tolerance {
-                    Some(s) => format!("{forces} / {}", short(s)),
-                    None => forces,
+                    Some(s) => format!("{tolerances} / {}", short(s)),
+                    None => tolerances,
                 }
             }
             Knob::Membrane => format!("{}", n.membrane_interval),
